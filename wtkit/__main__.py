@@ -1,0 +1,3 @@
+from wtkit.cli import app
+
+app(prog_name="wtkit")

@@ -1,0 +1,1 @@
+"""`wtkit` command module (detect); registers its command on import."""

@@ -1,0 +1,1 @@
+"""`wtkit` command module (eval); registers its command on import."""

@@ -1,0 +1,1 @@
+"""`wtkit gen-data` (filled in by the data stage)."""

@@ -1,0 +1,1 @@
+"""`wtkit` command module (policy); registers its command on import."""

@@ -1,0 +1,1 @@
+"""`wtkit` command module (train); registers its command on import."""
