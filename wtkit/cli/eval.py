@@ -1,1 +1,175 @@
-"""`wtkit` command module (eval); registers its command on import."""
+"""`wtkit eval --map`: COCO and YOLOv5 mAP of a detector or a predictions file on a dataset split."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from wtkit.cli._app import app, console, handles_errors
+from wtkit.errors import ConfigError
+
+if TYPE_CHECKING:
+    from wtkit.eval.metrics import EvalResult
+    from wtkit.eval.run import MapEvalConfig
+
+
+@app.command("eval")
+@handles_errors
+def eval_command(
+    map_mode: Annotated[
+        bool, typer.Option("--map", help="Score detections: COCO mAP (headline) and the YOLOv5 val.py protocol.")
+    ] = False,
+    data: Annotated[
+        Path | None, typer.Option("--data", help="YOLOv5 data.yaml of the dataset.", exists=True, dir_okay=False)
+    ] = None,
+    split: Annotated[str, typer.Option("--split", help="Split to score: train, val or test.")] = "val",
+    weights: Annotated[
+        str | None, typer.Option("--weights", "-w", help="Detector checkpoint, hub name or URL to run on the split.")
+    ] = None,
+    predictions: Annotated[
+        Path | None,
+        typer.Option("--predictions", help="COCO-results JSON to score (no detector).", exists=True, dir_okay=False),
+    ] = None,
+    imgsz: Annotated[int, typer.Option("--imgsz", help="Inference size in pixels (--weights).")] = 640,
+    conf: Annotated[float, typer.Option("--conf", help="NMS confidence threshold (--weights).")] = 0.001,
+    iou: Annotated[float, typer.Option("--iou", help="NMS IoU threshold (--weights).")] = 0.6,
+    max_det: Annotated[int, typer.Option("--max-det", help="Most detections per image (--weights).")] = 300,
+    batch: Annotated[int, typer.Option("--batch", help="Images per forward pass (--weights).")] = 16,
+    device: Annotated[str, typer.Option("--device", help="auto, cpu, cuda or cuda:N (--weights).")] = "auto",
+    strict: Annotated[
+        bool, typer.Option("--strict", help="Refuse predictions for images not in the split (default: drop them).")
+    ] = False,
+    json_out: Annotated[
+        Path | None, typer.Option("--json-out", help="Write the metrics report as JSON.", dir_okay=False)
+    ] = None,
+    plots: Annotated[
+        Path | None, typer.Option("--plots", help="Folder for PR/F1 curves, confusion matrix, examples.")
+    ] = None,
+    save_predictions: Annotated[
+        Path | None,
+        typer.Option("--save-predictions", help="Write the predictions as COCO-results JSON.", dir_okay=False),
+    ] = None,
+    policy: Annotated[
+        Path | None,
+        typer.Option(
+            "--policy", help="Evaluate a train-policy model.zip against baselines.", exists=True, dir_okay=False
+        ),
+    ] = None,
+    episodes: Annotated[int, typer.Option("--episodes", help="Held-out episodes per policy (--policy).")] = 100,
+    perception: Annotated[
+        str | None, typer.Option("--perception", help="oracle or yolo (--policy; default: the run's).")
+    ] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Held-out episode stream (--policy).")] = 0,
+    constant_policy: Annotated[
+        Path | None,
+        typer.Option(
+            "--constant-policy", help="A --constant-obs DQN model.zip to add to the table (--policy).", exists=True,
+            dir_okay=False,
+        ),
+    ] = None,
+) -> None:
+    """Evaluate detections on a labelled dataset split ([bold]--map[/]) or a DQN policy ([bold]--policy[/])."""
+    if policy is not None:
+        from wtkit.cli.policy import eval_policy_command
+
+        eval_policy_command(policy, episodes, perception, weights, seed, constant_policy, json_out, plots, device)
+        return
+    # One command, one mode flag per kind of evaluation; a policy mode adds its own option and branch.
+    if not map_mode:
+        raise ConfigError("choose what to evaluate: --map (detections on a dataset split) or --policy (a DQN policy)")
+    if data is None:
+        raise ConfigError("--data: required with --map (the dataset's data.yaml)")
+    from wtkit.eval.run import MapEvalConfig
+
+    _run_map(
+        MapEvalConfig(
+            data=data,
+            split=split,
+            weights=weights,
+            predictions=predictions,
+            imgsz=imgsz,
+            conf=conf,
+            iou=iou,
+            max_det=max_det,
+            batch=batch,
+            device=device,
+            strict=strict,
+            json_out=json_out,
+            plots=plots,
+            save_predictions=save_predictions,
+        )
+    )
+
+
+def _run_map(cfg: MapEvalConfig) -> None:
+    """``--map``: one library call with a progress bar, then the YOLOv5-style table and COCO lines."""
+    from wtkit.eval.run import run_map_eval
+
+    bar = Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    )
+    tasks: dict[str, int] = {}
+
+    def progress(stage: str, done: int, total: int) -> None:
+        if not bar.live.is_started:
+            bar.start()
+        if stage not in tasks:
+            tasks[stage] = bar.add_task(stage, total=total)
+        bar.update(tasks[stage], completed=done, total=total)
+
+    try:
+        report = run_map_eval(cfg, progress=progress)
+    finally:
+        if bar.live.is_started:
+            bar.stop()
+    _print_result(report.result)
+    where = f" on {report.device}" if report.device else ""
+    console.print(f"scored {report.result.predictions} predictions in {report.seconds:.2f} s{where}", highlight=False)
+    for path in report.written:
+        console.print(f"wrote {path}", highlight=False)
+
+
+def _fmt(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3f}"
+
+
+def _print_result(r: EvalResult) -> None:
+    y = r.yolo
+    table = Table(title="YOLOv5 protocol (val.py matching, 101-point interp AP)", title_justify="left")
+    for col in ("Class", "Images", "Instances", "P", "R", "mAP50", "mAP50-95"):
+        table.add_column(col, justify="left" if col == "Class" else "right")
+    table.add_row(
+        "all",
+        str(r.images),
+        str(r.instances),
+        _fmt(y.precision),
+        _fmt(y.recall),
+        _fmt(y.map50),
+        _fmt(y.map),
+        style="bold",
+    )
+    for k, name in enumerate(r.names):
+        m = y.per_class.get(k)
+        cells = (m.precision, m.recall, m.map50, m.map) if m else (None, None, None, None)
+        table.add_row(name, str(r.images_per_class[k]), str(r.instances_per_class[k]), *map(_fmt, cells))
+    console.print(table)
+    console.print("COCO protocol (faster-coco-eval COCOeval, bbox):", style="bold")
+    for line in r.coco.summary:
+        console.print(f"  {line}", highlight=False)
+    c = r.coco
+    console.print(
+        f"COCO mAP@[.5:.95] {c.map:.3f}  mAP@.5 {c.map50:.3f}  |  YOLOv5 mAP50-95 {y.map:.3f}  "
+        f"mAP50 {y.map50:.3f}  fitness {r.fitness:.3f}",
+        highlight=False,
+    )
+    if r.dropped:
+        console.print(f"[yellow]{r.dropped} predictions for images not in the split were dropped[/]")

@@ -1,0 +1,46 @@
+"""Clean-room YOLOv5 detector: model, weights (hub download, safe loading), NMS and inference.
+
+Attributes are imported lazily (PEP 562), so ``import wtkit.detect`` does not import torch.
+
+Public API:
+    YOLOv5: the network (sizes n/s/m/l/x), :mod:`wtkit.detect.model`.
+    load_model, load_checkpoint, save_checkpoint, transfer_state_dict, freeze: :mod:`wtkit.detect.weights`.
+    nms: :mod:`wtkit.detect.postprocess` (named so the submodule never shadows the function).
+    Detector, Detections: :mod:`wtkit.detect.infer`.
+    letterbox, scale_boxes: :mod:`wtkit.detect.boxes`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS: dict[str, str] = {
+    "YOLOv5": "wtkit.detect.model",
+    "load_model": "wtkit.detect.weights",
+    "load_checkpoint": "wtkit.detect.weights",
+    "save_checkpoint": "wtkit.detect.weights",
+    "transfer_state_dict": "wtkit.detect.weights",
+    "freeze": "wtkit.detect.weights",
+    "nms": "wtkit.detect.postprocess",
+    "Detector": "wtkit.detect.infer",
+    "Detections": "wtkit.detect.infer",
+    "letterbox": "wtkit.detect.boxes",
+    "scale_boxes": "wtkit.detect.boxes",
+    "HUB_WEIGHTS": "wtkit.detect.pretrained",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'wtkit.detect' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

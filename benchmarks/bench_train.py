@@ -1,0 +1,169 @@
+"""Training throughput on this machine: compute (forward + loss + backward + clip + SGD step) and data loading.
+
+Measures YOLOv5s (nc=3) at batch 16 for imgsz 320 and 640, ``--freeze 10`` and ``--freeze 0``, the same
+settings as the reference's measurement (``../shared/reference/yolov5.md``, "Measured here": 0.9 s per
+iteration frozen and 1.45 s unfrozen at 320). Synthetic images with 4 boxes each; 2 warm-up
+iterations, then the median of N. The data-loading part iterates the real training DataLoader
+(mosaic, affine, albumentations, HSV, flips) over a rendered dataset without any model.
+
+Usage::
+
+    python benchmarks/bench_train.py [--data DATA.yaml] [--iters 6] [--out benchmarks/results/train.json]
+
+Without ``--data`` a 48-image 640x480 dataset is rendered into a temporary folder first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+from wtkit.data.dataset import YoloDataset, make_loader
+from wtkit.data.yolo import list_images, load_data_yaml
+from wtkit.detect.hyp import Hyp
+from wtkit.detect.loss import YoloLoss
+from wtkit.detect.model import YOLOv5
+from wtkit.detect.optim import build_optimizer
+from wtkit.detect.train import CLIP_NORM, frozen_prefixes, set_train_mode
+from wtkit.detect.weights import freeze
+from wtkit.fsio import atomic_write_json
+
+REFERENCE_S_PER_ITER = {"320_freeze10": 0.897, "320_freeze0": 1.454}  # median of the reference's runs
+
+
+def _targets(batch: int, rng: torch.Generator) -> torch.Tensor:
+    rows = []
+    for i in range(batch):
+        for _ in range(4):
+            wh = torch.rand(2, generator=rng) * 0.3 + 0.05
+            xy = torch.rand(2, generator=rng) * (1 - wh) + wh / 2
+            rows.append([i, int(torch.randint(0, 3, (1,), generator=rng)), *xy.tolist(), *wh.tolist()])
+    return torch.tensor(rows)
+
+
+def bench_compute(imgsz: int, n_freeze: int, batch: int, iters: int, warmup: int = 2) -> dict:
+    """Seconds per training iteration (median) of YOLOv5s nc=3 on synthetic data."""
+    torch.manual_seed(0)
+    model = YOLOv5("s", nc=3)
+    frozen = freeze(model, n_freeze) if n_freeze else []
+    prefixes = frozen_prefixes(n_freeze)
+    hyp = Hyp()
+    loss_fn = YoloLoss(model.anchors, 3, hyp, imgsz)
+    opt = build_optimizer(model, hyp, batch)
+    rng = torch.Generator().manual_seed(0)
+    x = torch.rand(batch, 3, imgsz, imgsz, generator=rng)
+    targets = _targets(batch, rng)
+    set_train_mode(model, prefixes)
+    times = []
+    for i in range(warmup + iters):
+        t0 = time.perf_counter()
+        opt.zero_grad(set_to_none=True)
+        loss, _ = loss_fn(model(x), targets)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), CLIP_NORM)
+        opt.step()
+        if i >= warmup:
+            times.append(time.perf_counter() - t0)
+    med = statistics.median(times)
+    return {
+        "imgsz": imgsz, "batch": batch, "freeze": n_freeze, "frozen_tensors": len(frozen),
+        "s_per_iter_median": round(med, 4), "s_per_iter_min": round(min(times), 4),
+        "s_per_iter_max": round(max(times), 4), "images_per_s": round(batch / med, 2), "iters": iters,
+    }
+
+
+def bench_loader(images: list[Path], imgsz: int, batch: int, workers: int, batches: int) -> dict:
+    """Training DataLoader images/s (all augmentations, no model), after one warm-up batch."""
+    ds = YoloDataset(images, 3, imgsz, Hyp(), augment=True, seed=0, workers=max(workers, 1))
+    loader = make_loader(ds, batch, workers, shuffle=True, seed=0)
+    it = iter(loader)
+    next(it)
+    t0 = time.perf_counter()
+    n = 0
+    for _ in range(batches):
+        try:
+            imgs, _, _ = next(it)
+        except StopIteration:
+            it = iter(loader)
+            imgs, _, _ = next(it)
+        n += imgs.shape[0]
+    dt = time.perf_counter() - t0
+    return {"imgsz": imgsz, "batch": batch, "workers": workers, "images_per_s": round(n / dt, 2), "images": n}
+
+
+def _dataset(path: str | None, tmp: str) -> Path:
+    if path:
+        return Path(path)
+    from wtkit.data.genconfig import load_gen_config
+    from wtkit.data.generate import generate_dataset
+
+    cfg = load_gen_config(None, {"num_images": 48, "seed": 0, "splits": (1.0, 0.0, 0.0)})
+    generate_dataset(cfg, Path(tmp) / "ds", workers=2)
+    return Path(tmp) / "ds" / "data.yaml"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", help="data.yaml for the loader benchmark (default: render 48 images)")
+    ap.add_argument("--iters", type=int, default=6, help="timed iterations per compute setting")
+    ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "train.json"))
+    args = ap.parse_args(argv)
+    load_before = os.getloadavg()
+    t_start = time.perf_counter()
+    compute = []
+    for imgsz in (320, 640):
+        for n_freeze in (10, 0):
+            r = bench_compute(imgsz, n_freeze, args.batch, args.iters)
+            print(r, flush=True)
+            compute.append(r)
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = load_data_yaml(_dataset(args.data, tmp))
+        images = list_images(spec, "train")
+        loader = []
+        for imgsz in (320, 640):
+            for workers in (0, 2):
+                r = bench_loader(images, imgsz, args.batch, workers, batches=6)
+                print(r, flush=True)
+                loader.append(r)
+    by = {(r["imgsz"], r["freeze"]): r for r in compute}
+    summary = {}
+    for imgsz in (320, 640):
+        f10, f0 = by[(imgsz, 10)], by[(imgsz, 0)]
+        summary[f"speedup_freeze10_vs_0_at_{imgsz}"] = round(f0["s_per_iter_median"] / f10["s_per_iter_median"], 3)
+    for key, ref in REFERENCE_S_PER_ITER.items():
+        imgsz, fr = key.split("_freeze")
+        ours = by[(int(imgsz), int(fr))]["s_per_iter_median"]
+        summary[f"reference_over_ours_{key}"] = round(ref / ours, 3)
+    out = {
+        "benchmark": "train",
+        "model": "yolov5s nc=3",
+        "device": "cpu",
+        "cpu": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(),
+        "python": sys.version.split()[0],
+        "loadavg_before": [round(v, 2) for v in load_before],
+        "loadavg_after": [round(v, 2) for v in os.getloadavg()],
+        "reference_s_per_iter": REFERENCE_S_PER_ITER,
+        "compute": compute,
+        "dataloader": loader,
+        "summary": summary,
+        "seconds": round(time.perf_counter() - t_start, 1),
+    }
+    atomic_write_json(args.out, out)
+    print(f"wrote {args.out}: {summary}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,135 @@
+"""The inspection environment: gymnasium/SB3 checkers, seeded determinism, collisions, yolo wiring."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+
+import wtkit.rl  # noqa: F401  (registers the env)
+from wtkit.errors import ConfigError
+from wtkit.rl import ENV_ID
+
+SMALL = {"width": 160, "height": 120, "depth_width": 80, "depth_height": 60}
+
+
+def _make(**overrides):
+    return gymnasium.make(ENV_ID, perception="oracle", config={**SMALL, **overrides})
+
+
+def test_check_env_oracle():
+    from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    env = _make()
+    gym_check(env.unwrapped)
+    sb3_check(env.unwrapped, warn=True)
+    env.close()
+
+
+def _rollout(env, seed, actions):
+    obs, info = env.reset(seed=seed)
+    out = [obs]
+    rewards = []
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        out.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            break
+    return np.stack(out), np.array(rewards), info
+
+
+def test_seeded_episodes_are_deterministic_and_differ_between_seeds():
+    actions = [0, 2, 4, 0, 3, 5, 6, 0]
+    a = _make()
+    b = _make()
+    oa, ra, ia = _rollout(a, 7, actions)
+    ob, rb, ib = _rollout(b, 7, actions)
+    np.testing.assert_array_equal(oa, ob)
+    np.testing.assert_array_equal(ra, rb)
+    np.testing.assert_array_equal(ia["position"], ib["position"])
+    oc, _, _ = _rollout(b, 8, actions)
+    assert not np.array_equal(oa[0], oc[0])
+    # the second episode of a stream is a new scene, and reproducible
+    a.reset(seed=7)
+    first = a.reset()[0]
+    b.reset(seed=7)
+    assert np.array_equal(b.reset()[0], first) and not np.array_equal(first, oa[0])
+    for obs in (*oa, *oc):
+        assert a.observation_space.contains(obs)
+    a.close()
+    b.close()
+
+
+def test_flying_into_the_hub_collides_and_terminates():
+    env = _make(
+        start_distance_m=(40.0, 40.0),
+        start_bearing_deg=(0.0, 0.0),
+        start_height_offset_m=(0.0, 0.0),
+        start_yaw_error_deg=(0.0, 0.0),
+        success_termination=False,
+        wind={"mean_speed_mps": (0.0, 0.0), "gust_sigma_mps": 0.0},
+    )
+    env.reset(seed=3)
+    for step in range(1, 16):  # noqa: B007  (step is checked after the loop)
+        obs, r, terminated, truncated, info = env.step(0)  # forward
+        if terminated:
+            break
+    assert terminated and not truncated
+    assert info["collided"] and r == -100.0
+    assert info["reward_terms"]["collision"] == -100.0
+    assert info["is_success"] is False
+    assert step <= 12
+    env.close()
+
+
+def test_hover_episode_truncates_at_the_cap_with_reward_terms():
+    env = _make(max_steps=3, success_termination=False, wind={"mean_speed_mps": (0.0, 0.0), "gust_sigma_mps": 0.0})
+    obs, info = env.reset(seed=1)
+    d0 = info["distance_m"]
+    for _ in range(3):
+        obs, r, terminated, truncated, info = env.step(6)  # hover
+        assert not terminated
+        terms = info["reward_terms"]
+        assert r == pytest.approx(terms["total"])
+        assert r == pytest.approx(
+            terms["w1"] * terms["r_nav"]
+            + terms["w2"] * terms["r_insp"]
+            + terms["pose_bonus"]
+            + terms["too_close"]
+            + terms["step_cost"]
+            + terms["lost_target"]
+        )
+    assert truncated and "is_success" in info
+    assert abs(info["distance_m"] - d0) < 1.0  # position hold
+
+
+def test_bad_arguments_raise_config_errors():
+    with pytest.raises(ConfigError, match="perception"):
+        gymnasium.make(ENV_ID, perception="lidar")
+    with pytest.raises(ConfigError, match="weights"):
+        gymnasium.make(ENV_ID, perception="yolo")
+    with pytest.raises(ConfigError, match="depth_width"):
+        gymnasium.make(ENV_ID, config={**SMALL, "depth_width": 320})
+
+
+def test_yolo_perception_wiring_with_a_tiny_random_detector(tmp_path):
+    torch = pytest.importorskip("torch")
+    from wtkit.detect import YOLOv5, save_checkpoint
+
+    torch.manual_seed(0)
+    model = YOLOv5("n", nc=3, names=["rotor", "blade", "tower"])
+    weights = save_checkpoint(tmp_path / "tiny.pt", model, names=["rotor", "blade", "tower"], imgsz=160)
+    env = gymnasium.make(
+        ENV_ID, perception="yolo", weights=weights, config={**SMALL, "detector_imgsz": 160, "start_tries": 2}
+    )
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    for _ in range(2):
+        obs, r, terminated, truncated, info = env.step(6)
+        assert env.observation_space.contains(obs)
+        assert np.isfinite(r)
+        if terminated or truncated:
+            break
+    env.close()

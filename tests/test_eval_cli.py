@@ -1,0 +1,209 @@
+"""`wtkit eval --map` end to end on a tiny YOLO dataset written in tmp_path."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from wtkit.cli import app
+from wtkit.data.yolo import load_data_yaml
+from wtkit.eval import GroundTruth
+from wtkit.eval.run import predict_split
+
+runner = CliRunner()
+
+
+def _dataset(root: Path, n: int = 4) -> Path:
+    """``n`` 96x64 images with one rotor (class 0) each and a tower (class 1) in odd images."""
+    rng = np.random.default_rng(0)
+    for i in range(n):
+        img = rng.integers(0, 255, (64, 96, 3), dtype=np.uint8)
+        (root / "images" / "val").mkdir(parents=True, exist_ok=True)
+        (root / "labels" / "val").mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(str(root / "images" / "val" / f"{i:06d}.jpg"), img)
+        rows = ["0 0.5 0.5 0.25 0.5"] + (["1 0.2 0.7 0.1 0.4"] if i % 2 else [])
+        (root / "labels" / "val" / f"{i:06d}.txt").write_text("\n".join(rows) + "\n")
+    (root / "data.yaml").write_text(f"path: {root}\nval: images/val\nnames: [rotor, tower]\n")
+    return root / "data.yaml"
+
+
+def _predictions(path: Path, n: int = 4) -> Path:
+    dets = []
+    for i in range(n):
+        dets.append({"image_id": f"{i:06d}", "category_id": 0, "bbox": [36, 16, 24, 32], "score": 0.9})
+        dets.append({"image_id": i, "category_id": 1, "bbox": [70, 2, 20, 20], "score": 0.4})  # false positive
+    path.write_text(json.dumps(dets))
+    return path
+
+
+def test_predictions_table_json_plots_and_saved_predictions(tmp_path: Path) -> None:
+    data = _dataset(tmp_path / "ds")
+    preds = _predictions(tmp_path / "p.json")
+    out = tmp_path / "out"
+    args = [
+        "eval",
+        "--map",
+        "--data",
+        str(data),
+        "--predictions",
+        str(preds),
+        "--json-out",
+        str(out / "m.json"),
+        "--plots",
+        str(out / "plots"),
+        "--save-predictions",
+        str(out / "saved.json"),
+    ]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    for text in ("Class", "Instances", "mAP50-95", "rotor", "tower", "Average Precision  (AP) @[ IoU=0.50:0.95"):
+        assert text in result.output
+    report = json.loads((out / "m.json").read_text())
+    assert report["protocol"] == "coco+yolo" and report["images"] == 4 and report["instances"] == 6
+    assert report["coco"]["per_class"]["rotor"]["map"] == pytest.approx(1.0)
+    assert report["coco"]["per_class"]["tower"] == {"map": 0.0, "map50": 0.0}
+    assert report["coco"]["map"] == pytest.approx(0.5)
+    assert report["yolo"]["per_class"]["rotor"]["map50"] == pytest.approx(0.995)
+    for name in ("pr_curve", "f1_curve", "confusion_matrix", "examples"):
+        img = cv2.imread(str(out / "plots" / f"{name}.png"))
+        assert img is not None and min(img.shape[:2]) > 300, name
+    saved = json.loads((out / "saved.json").read_text())
+    assert len(saved) == 8 and {d["image_id"] for d in saved} == {f"{i:06d}" for i in range(4)}
+    # the saved predictions re-score to the same numbers
+    again = runner.invoke(
+        app,
+        [
+            "eval",
+            "--map",
+            "--data",
+            str(data),
+            "--predictions",
+            str(out / "saved.json"),
+            "--json-out",
+            str(out / "m2.json"),
+        ],
+    )
+    assert again.exit_code == 0, again.output
+    r2 = json.loads((out / "m2.json").read_text())
+    assert r2["coco"] == report["coco"] and r2["yolo"] == report["yolo"]
+
+
+def _error_line(result) -> str:
+    assert result.exit_code == 2, result.output
+    lines = [ln for ln in result.output.splitlines() if ln.strip()]
+    assert len(lines) == 1, result.output
+    return lines[0]
+
+
+def test_cli_errors_are_one_line_exit_2(tmp_path: Path) -> None:
+    data = _dataset(tmp_path / "ds")
+    preds = _predictions(tmp_path / "p.json")
+    base = ["eval", "--map", "--data", str(data)]
+    assert "choose what to evaluate: --map" in _error_line(runner.invoke(app, ["eval", "--data", str(data)]))
+    assert "--data: required" in _error_line(runner.invoke(app, ["eval", "--map", "--predictions", str(preds)]))
+    assert "exactly one of --weights" in _error_line(runner.invoke(app, base))
+    line = _error_line(runner.invoke(app, [*base, "--predictions", str(preds), "--weights", "x.pt"]))
+    assert "exactly one of --weights" in line
+    assert "split 'test' is not defined" in _error_line(
+        runner.invoke(app, [*base, "--predictions", str(preds), "--split", "test"])
+    )
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps([{"image_id": "000000", "category_id": 5, "bbox": [0, 0, 1, 1], "score": 1}]))
+    assert "category_id 5 out of range" in _error_line(runner.invoke(app, [*base, "--predictions", str(bad)]))
+    extra = tmp_path / "extra.json"
+    extra.write_text(json.dumps([{"image_id": "zzz", "category_id": 0, "bbox": [0, 0, 1, 1], "score": 1}]))
+    line = _error_line(runner.invoke(app, [*base, "--predictions", str(extra), "--strict"]))
+    assert "1 prediction(s) for images not in the split" in line
+    (tmp_path / "ds" / "labels" / "val" / "000002.txt").write_text("0 0.5 0.5 0.2 0.2\n0 0.5 0.5 0.2\n")
+    line = _error_line(runner.invoke(app, [*base, "--predictions", str(preds)]))
+    assert "labels/val/000002.txt:2: expected 5 values" in line
+
+
+class _FakeDetector:
+    """Stands in for wtkit.detect.Detector: one box per image, records batch sizes."""
+
+    def __init__(self) -> None:
+        self.calls: list[int] = []
+
+    def predict(self, paths, batch_size):
+        from types import SimpleNamespace
+
+        self.calls.append(len(paths))
+        return [
+            SimpleNamespace(
+                xyxy=np.array([[36, 16, 60, 48]], np.float32), conf=np.array([0.8], np.float32), cls=np.array([0])
+            )
+            for _ in paths
+        ]
+
+
+def test_predict_split_streams_in_batches(tmp_path: Path) -> None:
+    gt = GroundTruth.from_dataset(load_data_yaml(_dataset(tmp_path, n=5)), "val")
+    det = _FakeDetector()
+    seen = []
+    preds = predict_split(det, gt, batch=2, progress=lambda d, t: seen.append((d, t)))
+    assert det.calls == [2, 2, 1]
+    assert seen == [(2, 5), (4, 5), (5, 5)]
+    np.testing.assert_array_equal(preds.offsets, [0, 1, 2, 3, 4, 5])
+
+
+@pytest.mark.slow
+def test_weights_end_to_end_with_a_tiny_checkpoint(tmp_path: Path) -> None:
+    torch = pytest.importorskip("torch")
+    from wtkit.detect.model import YOLOv5
+    from wtkit.detect.weights import save_checkpoint
+
+    torch.manual_seed(0)
+    ckpt = save_checkpoint(
+        tmp_path / "tiny.pt", YOLOv5("n", nc=2, names=["rotor", "tower"]), names=["rotor", "tower"], imgsz=64
+    )
+    data = _dataset(tmp_path / "ds", n=3)
+    out = tmp_path / "out"
+    result = runner.invoke(
+        app,
+        [
+            "eval",
+            "--map",
+            "--data",
+            str(data),
+            "--weights",
+            str(ckpt),
+            "--imgsz",
+            "64",
+            "--batch",
+            "2",
+            "--device",
+            "cpu",
+            "--json-out",
+            str(out / "m.json"),
+            "--save-predictions",
+            str(out / "p.json"),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    report = json.loads((out / "m.json").read_text())
+    assert report["images"] == 3 and report["run"]["device"] == "cpu"
+    saved = json.loads((out / "p.json").read_text())
+    assert len(saved) == report["predictions"] and all(d["category_id"] in (0, 1) for d in saved)
+    again = runner.invoke(
+        app,
+        [
+            "eval",
+            "--map",
+            "--data",
+            str(data),
+            "--predictions",
+            str(out / "p.json"),
+            "--json-out",
+            str(out / "m2.json"),
+        ],
+    )
+    assert again.exit_code == 0, again.output
+    rescored = json.loads((out / "m2.json").read_text())
+    for proto, key in (("yolo", "map"), ("yolo", "map50"), ("yolo", "precision"), ("coco", "map"), ("coco", "ar100")):
+        assert rescored[proto][key] == pytest.approx(report[proto][key], abs=1e-12), (proto, key)

@@ -1,0 +1,141 @@
+"""Perception steps (depth crop, edge detection on a synthetic depth image) and the observation encoding."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from wtkit.rl.config import EdgeConfig
+from wtkit.rl.observation import OBS_DIM, Kinematics, ObsScales, encode_observation
+from wtkit.rl.perception import (
+    Percept,
+    best_rotor_detection,
+    closest_in_box,
+    detect_leading_edge,
+    downsample_depth,
+    mask_box,
+    perceive,
+    upsample_depth,
+)
+
+FAR = 400.0
+
+
+def _point_line_distance(px, py, x1, y1, x2, y2):
+    return abs((x2 - x1) * (y1 - py) - (x1 - px) * (y2 - y1)) / math.hypot(x2 - x1, y2 - y1)
+
+
+def _blade_depth(w=320, h=240):
+    """Sky (inf) with a slanted blade band at 25 m and a vertical tower at 40 m (behind the near layer)."""
+    depth = np.full((h, w), np.inf, dtype=np.float32)
+    a, b = (20.0, 200.0), (300.0, 80.0)  # lower (leading) edge of the band
+    nx, ny = 0.0, -28.0  # the band extends 28 px upwards from that edge
+    band = np.array([a, b, (b[0] + nx, b[1] + ny), (a[0] + nx, a[1] + ny)], dtype=np.int32)
+    tower = np.array([(150, 0), (170, 0), (170, 239), (150, 239)], dtype=np.int32)
+    layer = np.zeros((h, w), np.uint8)
+    cv2.fillPoly(layer, [tower], 2)
+    cv2.fillPoly(layer, [band], 1)
+    depth[layer == 2] = 40.0
+    depth[layer == 1] = 25.0
+    return depth, (a, b), ((a[0] + nx, a[1] + ny), (b[0] + nx, b[1] + ny))
+
+
+def test_edge_detection_finds_the_blade_edge_not_the_tower():
+    depth, lower, upper = _blade_depth()
+    line = detect_leading_edge(upsample_depth(depth, 320, 240, FAR), 25.0, EdgeConfig(), FAR)
+    assert line is not None
+    x1, y1, x2, y2 = line
+    # the line lies on one of the band's two long edges (within 3 px) ...
+    on = [
+        max(_point_line_distance(x1, y1, *e[0], *e[1]), _point_line_distance(x2, y2, *e[0], *e[1]))
+        for e in (lower, upper)
+    ]
+    assert min(on) < 3.0
+    # ... covers most of it, and is not the (longer, vertical) tower edge
+    assert math.hypot(x2 - x1, y2 - y1) > 0.6 * math.hypot(280, 120)
+    assert abs(x2 - x1) > 100
+
+
+def test_edge_detection_sky_and_vertical_filter():
+    sky = np.full((120, 160), FAR, dtype=np.float32)
+    assert detect_leading_edge(sky, None, EdgeConfig(), FAR) is None
+    tower = sky.copy()
+    tower[:, 70:90] = 30.0
+    x1, y1, x2, y2 = detect_leading_edge(tower, 30.0, EdgeConfig(), FAR)
+    assert abs(x1 - x2) <= 2 and abs(y2 - y1) > 100 and min(abs(x1 - 70), abs(x1 - 89)) <= 2
+    # the authors' filter drops near-vertical lines
+    assert detect_leading_edge(tower, 30.0, EdgeConfig(reject_vertical_deg=10.0), FAR) is None
+
+
+def test_depth_resampling_and_closest_point():
+    d = np.array([[10.0, np.inf], [20.0, 30.0]], dtype=np.float32)
+    up = upsample_depth(d, 4, 4, FAR)
+    assert up.shape == (4, 4) and np.isfinite(up).all()
+    assert up[0, 0] == pytest.approx(10.0) and up[3, 3] == pytest.approx(30.0)
+    assert up.max() <= FAR
+    down = downsample_depth(np.full((8, 8), 12.0, np.float32), 2, 2, FAR)
+    assert down.shape == (2, 2) and np.allclose(down, 12.0)
+    full = np.full((10, 10), FAR, np.float32)
+    full[6, 7] = 42.0
+    assert closest_in_box(full, (5, 5, 9, 9), FAR) == pytest.approx(42.0)
+    assert closest_in_box(full, (0, 0, 5, 5), FAR) is None  # only sky in the box
+
+
+def test_mask_box_pixel_edges_and_scaling():
+    m = np.zeros((6, 8), bool)
+    m[2, 3] = True
+    assert mask_box(m) == (3.0, 2.0, 4.0, 3.0)
+    m[4, 6] = True
+    assert mask_box(m, 2.0, 2.0) == (6.0, 4.0, 14.0, 10.0)
+    assert mask_box(np.zeros((3, 3), bool)) is None
+
+
+def test_best_rotor_detection_picks_most_confident_rotor():
+    xyxy = np.array([[0, 0, 10, 10], [5, 5, 20, 20], [1, 1, 2, 2]], np.float32)
+    conf = np.array([0.4, 0.9, 0.95], np.float32)
+    cls = np.array([0, 0, 1])
+    box, c = best_rotor_detection(xyxy, conf, cls)
+    assert box == (5.0, 5.0, 20.0, 20.0) and c == pytest.approx(0.9)
+    assert best_rotor_detection(xyxy[:0], conf[:0], cls[:0]) is None
+    assert best_rotor_detection(xyxy[2:], conf[2:], cls[2:]) is None
+
+
+def test_perceive_crops_depth_to_box():
+    d = np.full((60, 80), np.inf, np.float32)
+    d[20:40, 30:50] = 55.0
+    d[0:5, 0:5] = 5.0  # something near outside the box
+    p = perceive((120, 80, 200, 160), 0.8, d, 320, 240, EdgeConfig(), FAR)
+    assert p.detected and p.confidence == pytest.approx(0.8)
+    assert p.closest_m == pytest.approx(55.0, abs=1e-3)
+    none = perceive(None, 0.0, d, 320, 240, EdgeConfig(), FAR)
+    assert not none.detected and none.closest_m is None and none.edge is None
+
+
+def _scales():
+    return ObsScales(200.0, 6.0, 3.0, math.radians(30), math.radians(45), 30)
+
+
+def test_observation_encoding_values_and_bounds():
+    p = Percept(True, 0.7, (80.0, 60.0, 240.0, 180.0), 50.0, (0.0, 120.0, 320.0, 120.0), 320, 240)
+    kin = Kinematics((110.0, 5.0, 95.0), (3.0, 0.0, -1.5), (0.0, 0.1, math.pi / 2), 0.2)
+    obs = encode_observation(p, kin, home_xyz=(100.0, 5.0, 90.0), home_yaw=math.pi / 2, step=15, s=_scales())
+    assert obs.shape == (OBS_DIM,) and obs.dtype == np.float32
+    assert obs[0] == 1.0 and obs[1] == pytest.approx(0.7)
+    assert obs[2:6] == pytest.approx([-0.5, -0.5, 0.5, 0.5])
+    assert obs[6:8] == pytest.approx([0.0, 0.0], abs=1e-7)
+    assert obs[8:10] == pytest.approx([0.5, 0.5])
+    assert obs[10] == pytest.approx(0.25)
+    assert obs[11] == 1.0 and obs[16:19] == pytest.approx([0.0, 0.0, 1.0], abs=1e-7)
+    # home heading is +y: the 10 m displacement along +x is 10 m to the right (y = -10 / 200)
+    assert obs[19:23] == pytest.approx([0.0, -0.05, 0.025, 95.0 / 200.0], abs=1e-6)
+    assert obs[23:26] == pytest.approx([0.0, -0.5, -0.5], abs=1e-6)
+    assert obs[28:30] == pytest.approx([0.0, 1.0], abs=1e-6)
+    assert obs[31] == pytest.approx(0.5)
+    lost = Percept(False, 0.0, None, None, None, 320, 240)
+    far = Kinematics((5000.0, 0.0, 900.0), (50.0, 0.0, 0.0), (1.0, -1.0, 0.0), 9.0)
+    o = encode_observation(lost, far, (0.0, 0.0, 0.0), 0.0, 30, _scales())
+    assert np.all(o >= -1.0) and np.all(o <= 1.0)
+    assert o[0] == 0.0 and o[10] == 1.0 and o[11] == 0.0

@@ -1,0 +1,126 @@
+"""DQN training: a 500-step oracle run saves, reloads and resumes; evaluation and the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from wtkit.cli import app
+from wtkit.rl.observation import OBS_DIM
+
+SMALL = {"width": 160, "height": 120, "depth_width": 80, "depth_height": 60}
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    from wtkit.rl.train import TrainConfig, train_policy
+
+    root = tmp_path_factory.mktemp("policy")
+    cfg_path = root / "env.yaml"
+    cfg_path.write_text(yaml.safe_dump(SMALL))
+    cfg = TrainConfig(
+        steps=500,
+        env_config=str(cfg_path),
+        project=str(root / "runs"),
+        name="t",
+        checkpoint_every=250,
+        eval_every=250,
+        eval_episodes=1,
+    )
+    calls = []
+    result = train_policy(cfg, progress=lambda done, total, fps: calls.append((done, total)))
+    return cfg, result, calls
+
+
+def test_training_writes_a_loadable_run(run):
+    from stable_baselines3 import DQN
+
+    cfg, result, calls = run
+    d = result.run_dir
+    assert result.timesteps == 500 and result.model_path == d / "model.zip"
+    assert calls[-1] == (500, 500)
+    model = DQN.load(str(result.model_path), device="cpu", custom_objects={"replay_buffer_class": None})
+    assert model.observation_space.shape == (OBS_DIM,)
+    assert model.exploration_final_eps == pytest.approx(0.01)
+    action, _ = model.predict(np.zeros(OBS_DIM, np.float32), deterministic=True)
+    assert 0 <= int(action) < 7
+    meta = json.loads((d / "env_config.json").read_text())
+    assert meta["perception"] == "oracle" and meta["env_config"]["width"] == 160
+    lines = (d / "monitor.csv").read_text().splitlines()
+    assert len(lines) > 2 and sum(int(ln.split(",")[1]) for ln in lines[2:]) <= 500
+    assert (d / "trajectories.jsonl").is_file()
+    # model.zip is the best validated policy; the last one is kept beside it
+    assert (d / "best_model.zip").read_bytes() == result.model_path.read_bytes()
+    assert (d / "last_model.zip").is_file()
+    assert np.load(d / "validation" / "evaluations.npz")["timesteps"].tolist() == [250, 500]
+    assert sorted(p.name for p in (d / "checkpoints").glob("rl_model_*_steps.zip")) == [
+        "rl_model_250_steps.zip",
+        "rl_model_500_steps.zip",
+    ]
+    assert list((d / "tb").iterdir())
+    for name in ("fig4_center_reward", "fig5_episode_length", "fig6_episode_reward", "fig7_trajectories"):
+        assert (d / "plots" / f"{name}.png").stat().st_size > 1000
+
+
+def test_resume_continues_from_the_checkpoint(run):
+    from wtkit.config import replace
+    from wtkit.rl.train import train_policy
+
+    cfg, result, _ = run
+    more = train_policy(replace(cfg, steps=750, resume=True, plots=False))
+    assert 750 <= more.timesteps < 754 and more.run_dir == result.run_dir  # DQN collects train_freq steps at a time
+
+
+def test_evaluation_table_same_episodes_for_every_policy(run):
+    from wtkit.rl.evaluate import EvalConfig, evaluate_policies
+
+    _, result, _ = run
+    out = evaluate_policies(EvalConfig(policy=str(result.model_path), episodes=2))
+    names = [s["name"] for s in out["stats"]]
+    assert names == ["dqn", "scripted", "random"]
+    starts = {n: [ep["trajectory"][0] for ep in out["episodes"][n]] for n in names}
+    assert starts["dqn"] == starts["scripted"] == starts["random"]
+    for s in out["stats"]:
+        assert s["episodes"] == 2 and 0.0 <= s["success_rate"] <= 1.0
+
+
+def test_baselines_decide_from_the_observation():
+    import gymnasium
+
+    from wtkit.rl.baselines import FORWARD, HOVER, UP, YAW_LEFT, YAW_RIGHT, ConstantObservation, ScriptedPolicy
+    from wtkit.rl.observation import OBSERVATION_FIELDS
+
+    idx = {n: i for i, (n, _) in enumerate(OBSERVATION_FIELDS)}
+    pol = ScriptedPolicy()
+    obs = np.zeros(OBS_DIM, np.float32)
+    assert pol(obs) == HOVER  # nothing detected
+    obs[idx["detected"]] = 1.0
+    obs[idx["distance"]] = 100.0 / 200.0
+    obs[idx["time"]] = 0.1
+    assert pol(obs) == FORWARD  # centred and far
+    obs[idx["box_cx"]] = 0.5
+    assert pol(obs) == YAW_RIGHT
+    obs[idx["box_cx"]] = -0.5
+    assert pol(obs) == FORWARD  # never undoes the previous correction at once
+    assert pol(obs) == YAW_LEFT
+    obs[idx["box_cx"]] = 0.0
+    obs[idx["distance"]] = 20.0 / 200.0
+    obs[idx["edge_found"]] = 1.0
+    obs[idx["edge_my"]] = -0.8  # edge high in the image: climb
+    assert pol(obs) == UP
+    obs[idx["edge_my"]] = 0.0
+    assert pol(obs) == HOVER  # at the stand-off with the edge centred
+    env = ConstantObservation(gymnasium.make("CartPole-v1"))
+    o, _ = env.reset(seed=0)
+    o2, *_ = env.step(0)
+    assert not o.any() and not o2.any() and o.shape == (4,)
+
+
+def test_cli_errors_are_one_line(tmp_path):
+    r = CliRunner().invoke(app, ["train-policy", "--perception", "yolo", "--project", str(tmp_path)])
+    assert r.exit_code == 2
+    assert "weights" in r.output

@@ -1,0 +1,69 @@
+"""COCO instances JSON for one split, built from per-image records.
+
+Conventions (also in docs/dataset.md):
+
+* ``categories``: ``id`` = the class index of the YOLO labels (0 ``rotor``, 1 ``blade``,
+  2 ``tower``), so COCO and YOLO files share one id space; tools that treat category 0 as
+  background must map ids (pycocotools and faster-coco-eval do not need to).
+* ``images``: ids from 1 in sorted stem order, ``file_name`` = the image file name (relative to
+  ``images/<split>/``), ``width``/``height`` in pixels; images without objects are included.
+* ``annotations``: ids from 1 in image order then label order; ``bbox`` = ``[x, y, w, h]`` in
+  pixels of the visible box (identical to the YOLO label); ``area`` = ``w · h`` (the box area, so
+  COCO small/medium/large agree with boxes read from YOLO labels); ``iscrowd`` 0;
+  ``segmentation`` empty.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from wtkit import __version__
+
+
+def coco_instances(
+    records: Iterable[Mapping[str, Any]], class_names: Sequence[str], description: str = ""
+) -> dict[str, Any]:
+    """The COCO instances dict of the given image records.
+
+    Args:
+        records: per-image records (see :mod:`wtkit.data.generate`): ``stem``, ``file``, ``width``,
+            ``height`` and ``instances`` (those with ``labelled`` true become annotations; each has
+            ``class_id`` and ``box`` = ``[x1, y1, x2, y2]`` in pixels).
+        class_names: names by class index.
+        description: free text for ``info.description``.
+    """
+    images: list[dict[str, Any]] = []
+    annotations: list[dict[str, Any]] = []
+    for image_id, rec in enumerate(sorted(records, key=lambda r: r["stem"]), start=1):
+        images.append(
+            {
+                "id": image_id,
+                "file_name": rec["file"].rsplit("/", 1)[-1],
+                "width": rec["width"],
+                "height": rec["height"],
+            }
+        )
+        for lab in rec["instances"]:
+            if not lab["labelled"]:
+                continue
+            x1, y1, x2, y2 = lab["box"]
+            w, h = x2 - x1, y2 - y1
+            annotations.append(
+                {
+                    "id": len(annotations) + 1,
+                    "image_id": image_id,
+                    "category_id": lab["class_id"],
+                    "bbox": [x1, y1, w, h],
+                    "area": w * h,
+                    "iscrowd": 0,
+                    "segmentation": [],
+                }
+            )
+    return {
+        "info": {"description": description, "version": __version__, "contributor": "wtkit gen-data"},
+        "licenses": [],
+        "images": images,
+        "annotations": annotations,
+        "categories": [{"id": i, "name": name, "supercategory": "turbine"} for i, name in enumerate(class_names)],
+    }

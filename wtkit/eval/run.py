@@ -1,0 +1,195 @@
+"""``wtkit eval --map`` as a library call: read a split, get predictions (a detector or a
+COCO-results file), score them, and write the requested artefacts.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from wtkit.config import check_value
+from wtkit.data.yolo import load_data_yaml
+from wtkit.errors import ConfigError
+from wtkit.eval.inputs import GroundTruth, Predictions
+from wtkit.eval.metrics import EvalResult, evaluate
+from wtkit.fsio import atomic_write_json
+
+log = logging.getLogger(__name__)
+
+StageProgress = Callable[[str, int, int], None]
+"""``progress(stage, done, total)``; stages are ``"labels"`` and ``"inference"``."""
+
+
+@dataclass(frozen=True)
+class MapEvalConfig:
+    """Settings of a mAP evaluation.
+
+    Exactly one of ``weights`` and ``predictions`` is given.
+    """
+
+    data: Path
+    """The dataset's ``data.yaml`` (any YOLOv5-format dataset)."""
+    split: str = "val"
+    """Split to score: ``train``, ``val`` or ``test``."""
+    weights: str | None = None
+    """Detector checkpoint (path, hub name or URL) to run on the split."""
+    predictions: Path | None = None
+    """COCO-results JSON to score instead of running a detector."""
+    imgsz: int = 640
+    """Inference size in pixels (long side; ``weights`` only)."""
+    conf: float = 0.001
+    """NMS confidence threshold (``weights`` only; 0.001 as YOLOv5's val.py)."""
+    iou: float = 0.6
+    """NMS IoU threshold (``weights`` only)."""
+    max_det: int = 300
+    """Most detections kept per image (``weights`` only)."""
+    batch: int = 16
+    """Images per forward pass (``weights`` only)."""
+    device: str = "auto"
+    """Inference device: ``auto`` (CUDA when available), ``cpu``, ``cuda``, ``cuda:1``."""
+    strict: bool = False
+    """Refuse predictions for images that are not in the split (instead of dropping them)."""
+    json_out: Path | None = None
+    """Write the metrics report (JSON) here."""
+    plots: Path | None = None
+    """Write PR / F1 curves, confusion matrix and example images into this folder."""
+    save_predictions: Path | None = None
+    """Write the scored predictions as COCO-results JSON here."""
+
+    def __post_init__(self) -> None:
+        if (self.weights is None) == (self.predictions is None):
+            raise ConfigError("give exactly one of --weights (run a detector) and --predictions (score a file)")
+        if self.split not in ("train", "val", "test"):
+            raise ConfigError(f"split: expected one of 'train', 'val', 'test', got {self.split!r}")
+        check_value("imgsz", self.imgsz, 32, 8192)
+        check_value("conf", self.conf, 0.0, 1.0)
+        check_value("iou", self.iou, 0.0, 1.0)
+        check_value("max_det", self.max_det, 1)
+        check_value("batch", self.batch, 1)
+
+
+@dataclass(frozen=True)
+class MapEvalReport:
+    """Outcome of :func:`run_map_eval`.
+
+    Attributes:
+        result: the metrics.
+        written: files written (report, plots, predictions).
+        seconds: wall time of loading + inference + scoring (plots excluded).
+        device: where inference ran (None when scoring a file).
+    """
+
+    result: EvalResult
+    written: tuple[Path, ...]
+    seconds: float
+    device: str | None
+
+
+def predict_split(
+    detector,
+    gt: GroundTruth,
+    batch: int,
+    progress: Callable[[int, int], None] | None = None,
+) -> Predictions:
+    """Run a detector over the images of ``gt``, ``batch`` images at a time.
+
+    Only one batch of images is in memory at a time; the detections are kept (they are needed
+    for scoring).
+
+    Args:
+        detector: a :class:`wtkit.detect.Detector` (``predict(paths, batch_size=...)``).
+        gt: ground truth built from a dataset (its ``paths`` are read).
+        batch: images per forward pass.
+        progress: ``progress(done, total)`` after each batch.
+    """
+    if any(p is None for p in gt.paths):
+        raise ValueError("predict_split needs a GroundTruth built from image files")
+    n = len(gt)
+    idx, boxes, conf, cls = [], [], [], []
+    for start in range(0, n, batch):
+        chunk = list(gt.paths[start : start + batch])
+        for k, det in enumerate(detector.predict(chunk, batch_size=batch)):
+            idx.append(np.full(len(det.conf), start + k, np.int64))
+            boxes.append(np.asarray(det.xyxy, np.float64).reshape(-1, 4))
+            conf.append(np.asarray(det.conf, np.float64))
+            cls.append(np.asarray(det.cls, np.int64))
+        if progress is not None:
+            progress(min(start + batch, n), n)
+    return Predictions.from_flat(
+        np.concatenate([np.zeros(0, np.int64), *idx]),
+        np.concatenate([np.zeros((0, 4)), *boxes]),
+        np.concatenate([np.zeros(0), *conf]),
+        np.concatenate([np.zeros(0, np.int64), *cls]),
+        n,
+    )
+
+
+def run_map_eval(cfg: MapEvalConfig, progress: StageProgress | None = None) -> MapEvalReport:
+    """Evaluate a detector or a predictions file on a dataset split.
+
+    Outputs are written atomically, predictions (``save_predictions``) first, so a failure while
+    scoring or plotting never loses the inference.
+
+    Raises:
+        ConfigError / DataError / WeightsError: bad settings, dataset, predictions or weights.
+    """
+    t0 = time.perf_counter()
+    spec = load_data_yaml(cfg.data)
+    stage = (lambda done, total: progress("labels", done, total)) if progress else None
+    gt = GroundTruth.from_dataset(spec, cfg.split, progress=stage)
+    device = None
+    if cfg.predictions is not None:
+        preds = Predictions.from_coco_json(cfg.predictions, gt, spec.nc, strict=cfg.strict)
+    else:
+        from wtkit.detect import Detector
+
+        if cfg.conf > 0.001:
+            log.warning("conf %.3g > 0.001: mAP is underestimated (YOLOv5 evaluates at 0.001)", cfg.conf)
+        detector = Detector(
+            cfg.weights,
+            imgsz=cfg.imgsz,
+            conf=cfg.conf,
+            iou=cfg.iou,
+            max_det=cfg.max_det,
+            device=cfg.device,
+            multi_label=True,
+        )
+        device = str(detector.device)
+        if detector.nc != spec.nc:
+            raise ConfigError(
+                f"{cfg.weights}: the detector has {detector.nc} classes, {spec.yaml_path.name} has {spec.nc}"
+            )
+        if tuple(detector.names) != spec.names:
+            log.warning("class names differ: detector %s, dataset %s", list(detector.names), list(spec.names))
+        stage = (lambda done, total: progress("inference", done, total)) if progress else None
+        preds = predict_split(detector, gt, cfg.batch, progress=stage)
+    written: list[Path] = []
+    if cfg.save_predictions is not None:
+        written.append(atomic_write_json(cfg.save_predictions, preds.to_coco_results(gt), indent=None))
+    result = evaluate(gt, preds, spec.names)
+    seconds = time.perf_counter() - t0
+    if cfg.json_out is not None:
+        report = result.to_json()
+        report["run"] = {
+            "data": str(spec.yaml_path),
+            "split": cfg.split,
+            "weights": cfg.weights,
+            "predictions": str(cfg.predictions) if cfg.predictions is not None else None,
+            "imgsz": cfg.imgsz,
+            "conf": cfg.conf,
+            "iou": cfg.iou,
+            "max_det": cfg.max_det,
+            "device": device,
+            "seconds": round(seconds, 3),
+        }
+        written.append(atomic_write_json(cfg.json_out, report))
+    if cfg.plots is not None:
+        from wtkit.viz.eval_plots import save_eval_plots
+
+        written.extend(save_eval_plots(cfg.plots, gt, preds, result))
+    return MapEvalReport(result=result, written=tuple(written), seconds=seconds, device=device)

@@ -1,0 +1,241 @@
+"""Frozen configuration of the inspection environment, its reward, drone, wind and perception.
+
+A YAML file given as ``config=`` (or ``--config``) is a mapping onto :class:`EnvConfig`; nested
+sections (``drone:``, ``wind:``, ``reward:``, ``edge:``) map onto the nested dataclasses. Unknown
+keys and out-of-range values raise :class:`~wtkit.errors.ConfigError` naming the field.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from wtkit.config import check_range, check_value, from_mapping, load_yaml_mapping
+from wtkit.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Constants of the dynamic reward (see :mod:`wtkit.rl.reward`)."""
+
+    region: float = 0.42
+    """Half-size of the optimal centring region as a fraction of the image half-size (both axes)."""
+    switch_distance_m: float = 30.0
+    """Distance at which w1 = w2 = 0.5 (paper Eq. 6)."""
+    switch_sharpness: float = 2.0
+    """Slope k of tanh(k (D - switch)) in 1/m (paper Eq. 6)."""
+    standoff_m: float = 20.0
+    """Inspection stand-off distance D* to the hub; the progress term rewards closing |D - D*|."""
+    distance_scale: float = 0.4
+    """Reward per metre of progress (one 5 m step toward the stand-off earns +2)."""
+    line_fill_weight: float = 1.0
+    """Weight of the line-fill term of R_insp (line length / longest line of its slope, 0..1)."""
+    pose_bonus: float = 40.0
+    """Added on a step that ends at the inspection pose (stand-off reached, edge in the optimal region);
+    with ``success_termination`` (default) that is the last step, a one-off success bonus."""
+    too_close_penalty: float = -4.0
+    """Added on every step that ends closer than the stand-off range (safety distance)."""
+    step_cost: float = 2.0
+    """Subtracted every step: the time/energy an inspection flight spends (0 gives the paper's sum)."""
+    missing_center: float = -2.0
+    """Centring score used when the rotor box or the edge line is missing (the minimum of center())."""
+    collision_penalty: float = -100.0
+    """Reward of a step that ends in a collision (replaces every other term)."""
+    lost_target_penalty: float = -20.0
+    """Added to the reward of the step on which the rotor stops being detected."""
+
+    def __post_init__(self) -> None:
+        check_value("reward.region", self.region, 0.01, 0.99)
+        check_value("reward.switch_sharpness", self.switch_sharpness, 0.0)
+        check_value("reward.standoff_m", self.standoff_m, 0.0)
+        check_value("reward.distance_scale", self.distance_scale, 0.0)
+        check_value("reward.step_cost", self.step_cost, 0.0)
+
+
+@dataclass(frozen=True)
+class DroneConfig:
+    """Rigid-body drone and its position set-point controller (units SI, world z up)."""
+
+    mass_kg: float = 1.5
+    radius_m: float = 0.5
+    """Radius of the collision sphere (airframe plus propellers)."""
+    physics_hz: int = 240
+    """Physics rate (pybullet fixed time step = 1 / physics_hz)."""
+    control_hz: int = 30
+    """Controller rate; physics_hz must be a multiple (forces are held over the sub-steps)."""
+    max_speed_mps: float = 6.0
+    """Horizontal speed limit."""
+    max_climb_mps: float = 3.0
+    """Vertical speed limit."""
+    max_tilt_deg: float = 30.0
+    """Tilt limit: horizontal acceleration <= g tan(max_tilt)."""
+    max_yaw_rate_dps: float = 45.0
+    pos_gain: float = 1.5
+    """Position error (m) to velocity set-point (m/s), 1/s."""
+    vel_gain: float = 3.0
+    """Velocity error to acceleration, 1/s."""
+    vel_int_gain: float = 0.5
+    """Integral of the velocity error to acceleration (rejects steady wind), 1/s^2."""
+    yaw_gain: float = 3.0
+    """Yaw error (rad) to yaw-rate set-point (rad/s), 1/s."""
+    drag_coeff: float = 0.3
+    """Linear aerodynamic drag, N per m/s of air-relative velocity (wind enters through it)."""
+
+    def __post_init__(self) -> None:
+        check_value("drone.mass_kg", self.mass_kg, 0.05)
+        check_value("drone.radius_m", self.radius_m, 0.05)
+        check_value("drone.control_hz", self.control_hz, 1)
+        if self.physics_hz % self.control_hz:
+            raise ConfigError(
+                f"drone.physics_hz: {self.physics_hz} is not a multiple of drone.control_hz {self.control_hz}"
+            )
+        check_value("drone.max_tilt_deg", self.max_tilt_deg, 1.0, 60.0)
+
+
+@dataclass(frozen=True)
+class WindConfig:
+    """Mean wind plus Ornstein-Uhlenbeck gusts, drawn per episode (world frame, m/s)."""
+
+    mean_speed_mps: tuple[float, float] = (0.0, 3.0)
+    """Range of the mean horizontal wind speed; the direction is uniform."""
+    gust_sigma_mps: float = 1.0
+    """Standard deviation of the gusts per axis (light turbulence); 0 switches gusts off."""
+    gust_tau_s: float = 2.0
+    """Correlation time of the gusts."""
+
+    def __post_init__(self) -> None:
+        check_range("wind.mean_speed_mps", self.mean_speed_mps, 0.0)
+        check_value("wind.gust_sigma_mps", self.gust_sigma_mps, 0.0)
+        check_value("wind.gust_tau_s", self.gust_tau_s, 0.01)
+
+
+@dataclass(frozen=True)
+class EdgeConfig:
+    """Leading-edge extraction on the depth image: blur, Canny, probabilistic Hough."""
+
+    max_distance_m: float = 45.0
+    """Look for the leading edge only when the rotor's closest point is nearer than this (0: always).
+    Farther away the edge carries no reward (w2 ~ 0) and its lines are a few noisy pixels."""
+    layer_margin_m: float = 4.0
+    """The near depth layer: pixels closer than closest + max(layer_margin_m, layer_margin_frac * closest)."""
+    layer_margin_frac: float = 0.3
+    reject_vertical_deg: float = 0.0
+    """Drop lines within this angle of vertical (the authors dropped near-vertical ones; 0 keeps all)."""
+    blur_ksize: int = 5
+    canny_low: int = 50
+    canny_high: int = 150
+    hough_threshold: int = 40
+    min_line_frac: float = 0.15
+    """Minimum line length as a fraction of the image width."""
+    max_gap_frac: float = 0.1
+    """Maximum gap inside a line as a fraction of the image width."""
+    side_probe_px: int = 4
+    """Distance either side of a line at which the depth layers are compared."""
+
+    def __post_init__(self) -> None:
+        if self.blur_ksize < 1 or self.blur_ksize % 2 == 0:
+            raise ConfigError(f"edge.blur_ksize: expected an odd integer >= 1, got {self.blur_ksize}")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines ``wtkit/TurbineInspection-v0`` apart from the perception mode."""
+
+    width: int = 320
+    """RGB image width in pixels."""
+    height: int = 240
+    depth_width: int = 160
+    """The depth camera's native (lower) resolution; it is bilinearly upsampled to the RGB size."""
+    depth_height: int = 120
+    fov_deg: float = 73.74
+    """Vertical field of view of both cameras (73.74 deg = 90 deg horizontal at 4:3, AirSim's default)."""
+    near_m: float = 0.1
+    far_m: float = 1000.0
+    max_depth_m: float = 200.0
+    """Distances are normalised by (and clipped to) this in the observation."""
+    actions: Literal["authors", "translate"] = "authors"
+    """authors: forward, backward, yaw right, yaw left, up, down, hover; translate: +x,-x,+y,-y,+z,-z, hover."""
+    step_m: float = 8.0
+    """Length of one translation action (metres). Authors: 5 m; with 5 m, starts at 150 m need 23 of
+    the 30 steps just to close the distance, 8 m leaves room to centre (see docs/env.md)."""
+    yaw_step_deg: float = 10.0
+    """Angle of one yaw action (degrees)."""
+    action_duration_s: float = 2.0
+    """Time the controller flies each action before the next observation."""
+    max_steps: int = 30
+    """Episode length cap (truncation)."""
+    start_distance_m: tuple[float, float] = (60.0, 150.0)
+    """Start distance from the hub."""
+    start_bearing_deg: tuple[float, float] = (-35.0, 35.0)
+    """Horizontal angle of the start position off the rotor axis (upwind side)."""
+    start_height_offset_m: tuple[float, float] = (-15.0, 15.0)
+    """Start altitude relative to the hub height."""
+    start_yaw_error_deg: tuple[float, float] = (-12.0, 12.0)
+    """Heading error of the start pose relative to looking straight at the hub."""
+    start_tries: int = 20
+    """Start poses drawn per reset until one shows the rotor (the last one is used regardless)."""
+    min_altitude_m: float = 5.0
+    """Set-points are clamped above this altitude."""
+    standoff_range_m: tuple[float, float] = (12.0, 30.0)
+    """Hub distances that count as the inspection stand-off (success requires one)."""
+    success_termination: bool = True
+    """End the episode (terminated, success) as soon as the inspection pose is reached. False: fly on
+    to the step cap and judge success on the last step (the pose must then be held)."""
+    rgb_effects: bool = True
+    """Apply the scene's camera effects (noise, blur, exposure) to the RGB image (yolo mode)."""
+    detector_imgsz: int = 320
+    detector_conf: float = 0.25
+    detector_device: str = "cpu"
+    detector_threads: int = 0
+    """Torch threads for the detector's forward pass (0: leave torch's setting)."""
+    scene_config: str | None = None
+    """Optional scene YAML (the gen-data SceneConfig); None uses the default scene."""
+    drone: DroneConfig = field(default_factory=DroneConfig)
+    wind: WindConfig = field(default_factory=WindConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    edge: EdgeConfig = field(default_factory=EdgeConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height", "depth_width", "depth_height"):
+            check_value(name, getattr(self, name), 16, 4096)
+        if self.depth_width > self.width or self.depth_height > self.height:
+            raise ConfigError(
+                f"depth_width x depth_height: {self.depth_width}x{self.depth_height} exceeds the RGB size "
+                f"{self.width}x{self.height} (the depth camera is the lower-resolution one)"
+            )
+        check_value("fov_deg", self.fov_deg, 10.0, 150.0)
+        check_value("step_m", self.step_m, 0.1)
+        check_value("action_duration_s", self.action_duration_s, 0.05)
+        check_value("max_steps", self.max_steps, 1)
+        check_range("start_distance_m", self.start_distance_m, 1.0)
+        check_range("start_bearing_deg", self.start_bearing_deg, -90.0, 90.0)
+        check_range("start_height_offset_m", self.start_height_offset_m)
+        check_range("start_yaw_error_deg", self.start_yaw_error_deg, -90.0, 90.0)
+        check_range("standoff_range_m", self.standoff_range_m, 0.0)
+
+
+def load_env_config(source: EnvConfig | Mapping[str, Any] | str | Path | None = None, **overrides: Any) -> EnvConfig:
+    """An :class:`EnvConfig` from a config object, a mapping, a YAML path or None (defaults).
+
+    ``overrides`` are applied on top (top-level fields, or nested mappings for sections).
+    """
+    from wtkit.config import to_mapping
+
+    if source is None:
+        base: dict[str, Any] = {}
+    elif isinstance(source, EnvConfig):
+        base = to_mapping(source)
+    elif isinstance(source, Mapping):
+        base = dict(source)
+    elif isinstance(source, (str, Path)):
+        base = load_yaml_mapping(source)
+    else:
+        raise ConfigError(f"config: expected an EnvConfig, a mapping or a YAML path, got {type(source).__name__}")
+    for key, value in overrides.items():
+        if isinstance(value, Mapping) and isinstance(base.get(key), Mapping):
+            base[key] = {**base[key], **value}
+        else:
+            base[key] = value
+    return from_mapping(EnvConfig, base)

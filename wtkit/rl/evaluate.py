@@ -1,0 +1,227 @@
+"""Evaluate policies on held-out start poses: success, return, length, distance error, failures.
+
+Seeds: training streams use seed bases below :data:`EVAL_SEED_BASE`; evaluation episode k uses
+the stream ``EVAL_SEED_BASE + seed`` (episode k of it, ``default_rng([base, k])``), a range no
+training run draws from. Every policy in one table sees the same episodes.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wtkit.errors import WeightsError
+from wtkit.rl.baselines import ConstantObservation, Policy, RandomPolicy, ScriptedPolicy
+from wtkit.rl.config import EnvConfig, load_env_config
+
+log = logging.getLogger(__name__)
+
+EVAL_SEED_BASE = 1_000_000
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """One evaluation episode."""
+
+    success: bool
+    ret: float
+    length: int
+    final_distance_m: float
+    distance_error_m: float
+    collided: bool
+    lost_target: bool
+    trajectory: list[list[float]] = field(default_factory=list)
+    """(steps + 1, 3) world positions (m)."""
+    hub: list[float] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class PolicyStats:
+    """Aggregates of one policy over the evaluation episodes."""
+
+    name: str
+    episodes: int
+    success_rate: float
+    mean_return: float
+    std_return: float
+    mean_length: float
+    mean_distance_error_m: float
+    collisions: int
+    target_losses: int
+
+
+def summarise(name: str, results: list[EpisodeResult]) -> PolicyStats:
+    """Aggregate per-episode results into :class:`PolicyStats`."""
+    rets = np.array([r.ret for r in results], dtype=np.float64)
+    return PolicyStats(
+        name=name,
+        episodes=len(results),
+        success_rate=float(np.mean([r.success for r in results])) if results else 0.0,
+        mean_return=float(rets.mean()) if results else 0.0,
+        std_return=float(rets.std()) if results else 0.0,
+        mean_length=float(np.mean([r.length for r in results])) if results else 0.0,
+        mean_distance_error_m=float(np.mean([r.distance_error_m for r in results])) if results else 0.0,
+        collisions=int(sum(r.collided for r in results)),
+        target_losses=int(sum(r.lost_target for r in results)),
+    )
+
+
+def run_episodes(
+    env: Any,
+    policy: Policy,
+    episodes: int,
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[EpisodeResult]:
+    """Run ``episodes`` episodes of ``policy`` on ``env`` from the held-out seed stream ``EVAL_SEED_BASE + seed``."""
+    results = []
+    obs, info = env.reset(seed=EVAL_SEED_BASE + seed)
+    for k in range(episodes):
+        if k > 0:
+            obs, info = env.reset()
+        traj = [info["position"].tolist()]
+        hub = info["hub"].tolist()
+        ret, length = 0.0, 0
+        while True:
+            obs, r, terminated, truncated, info = env.step(policy(obs))
+            ret += float(r)
+            length += 1
+            traj.append(info["position"].tolist())
+            if terminated or truncated:
+                break
+        results.append(
+            EpisodeResult(
+                success=bool(info.get("is_success", False)),
+                ret=ret,
+                length=length,
+                final_distance_m=float(info["distance_m"]),
+                distance_error_m=float(info["distance_error_m"]),
+                collided=bool(info["collided"]),
+                lost_target=bool(info["lost_target"]),
+                trajectory=traj,
+                hub=hub,
+            )
+        )
+        if progress is not None:
+            progress(k + 1, episodes)
+    return results
+
+
+def load_policy_run(model_path: str | Path, device: str = "cpu") -> tuple[Policy, dict[str, Any]]:
+    """A deterministic policy from a ``train-policy`` model and the run's ``env_config.json``.
+
+    Returns:
+        (policy, run_meta) where run_meta holds ``env_config``, ``perception``, ``constant_obs``.
+    """
+    model_path = Path(model_path)
+    if not model_path.is_file():
+        raise WeightsError(f"{model_path}: policy file not found (expected a train-policy model.zip)")
+    meta_path = model_path.parent / "env_config.json"
+    meta: dict[str, Any] = {}
+    if meta_path.is_file():
+        meta = json.loads(meta_path.read_text(encoding="utf-8"))
+    from stable_baselines3 import DQN
+
+    try:
+        # replay_buffer_class None: SB3 rebuilds the n-step buffer from n_steps (no spurious warning)
+        model = DQN.load(str(model_path), device=device, custom_objects={"replay_buffer_class": None})
+    except Exception as exc:  # noqa: BLE001 - any unreadable zip is the user's file
+        raise WeightsError(f"{model_path}: cannot load a stable-baselines3 DQN ({exc})") from None
+    constant = bool(meta.get("constant_obs", False))
+
+    def policy(obs: np.ndarray) -> int:
+        x = np.zeros_like(obs) if constant else obs
+        action, _ = model.predict(x, deterministic=True)
+        return int(action)
+
+    return policy, meta
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """What ``wtkit eval --policy`` compares."""
+
+    policy: str
+    """Path of the DQN ``model.zip``."""
+    episodes: int = 100
+    perception: str | None = None
+    """oracle | yolo; None uses the run's perception."""
+    weights: str | None = None
+    """Detector weights for yolo (None uses the run's)."""
+    seed: int = 0
+    constant_policy: str | None = None
+    """Optional constant-observation DQN ``model.zip`` to include in the table."""
+    baselines: bool = True
+    """Include the random policy and the scripted controller."""
+    device: str = "cpu"
+
+
+def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None] | None = None) -> dict[str, Any]:
+    """Evaluate the DQN (and baselines) on the same held-out episodes.
+
+    Returns:
+        a JSON-friendly dict: ``stats`` (list of :class:`PolicyStats` dicts), ``episodes``
+        (per policy, per episode results), ``env_config``, ``perception``, ``seed``.
+    """
+    import gymnasium
+
+    import wtkit.rl  # noqa: F401  (registers the env)
+
+    dqn, meta = load_policy_run(cfg.policy, cfg.device)
+    env_cfg: EnvConfig = load_env_config(meta.get("env_config"))
+    perception = cfg.perception or meta.get("perception", "oracle")
+    weights = cfg.weights or meta.get("weights")
+    policies: list[tuple[str, Policy]] = [("dqn", dqn)]
+    if cfg.constant_policy is not None:
+        const, _ = load_policy_run(cfg.constant_policy, cfg.device)
+        policies.append(("dqn_constant_obs", const))
+    if cfg.baselines:
+        policies.append(
+            (
+                "scripted",
+                ScriptedPolicy(
+                    env_cfg.width,
+                    env_cfg.height,
+                    env_cfg.fov_deg,
+                    env_cfg.step_m,
+                    env_cfg.yaw_step_deg,
+                    env_cfg.max_depth_m,
+                ),
+            )
+        )
+        policies.append(("random", RandomPolicy(seed=cfg.seed)))
+    env = gymnasium.make("wtkit/TurbineInspection-v0", perception=perception, weights=weights, config=env_cfg)
+    out: dict[str, Any] = {"perception": perception, "seed": cfg.seed, "episodes": {}, "stats": []}
+    try:
+        for name, pol in policies:
+            cb = None if progress is None else (lambda i, n, _name=name: progress(_name, i, n))
+            results = run_episodes(env, pol, cfg.episodes, cfg.seed, cb)
+            stats = summarise(name, results)
+            log.info("%s: success %.2f, return %.1f", name, stats.success_rate, stats.mean_return)
+            out["stats"].append(asdict(stats))
+            out["episodes"][name] = [asdict(r) for r in results]
+    finally:
+        env.close()
+    from wtkit.config import to_mapping
+
+    out["env_config"] = to_mapping(env_cfg)
+    return out
+
+
+__all__ = [
+    "EVAL_SEED_BASE",
+    "EpisodeResult",
+    "EvalConfig",
+    "PolicyStats",
+    "ConstantObservation",
+    "evaluate_policies",
+    "load_policy_run",
+    "run_episodes",
+    "summarise",
+]

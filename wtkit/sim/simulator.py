@@ -1,0 +1,376 @@
+"""The Simulator: one pybullet DIRECT client that builds turbine worlds and renders labelled frames."""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from wtkit.errors import ConfigError
+from wtkit.sim.background import BackgroundBank, background, ground_depth
+from wtkit.sim.camera import CameraParams
+from wtkit.sim.config import SceneConfig
+from wtkit.sim.effects import apply_effects, apply_haze, build_effects
+from wtkit.sim.params import SceneParams, hub_position
+from wtkit.sim.shadows import shadow_factor, shadow_mask
+from wtkit.sim.silhouette import part_polygons, rasterise
+from wtkit.sim.world import (
+    PART_BLADE0,
+    PART_HUB,
+    PART_NACELLE,
+    PART_TOWER,
+    PART_TP,
+    PARTS_PER_TURBINE,
+    TurbineInfo,
+    blade_infos,
+    create_part,
+    rotor_frame,
+    turbine_parts,
+)
+
+log = logging.getLogger(__name__)
+
+
+def _pybullet():
+    """pybullet, imported on first use (its import prints a banner and loads a large module)."""
+    import pybullet
+
+    return pybullet
+
+
+CLASS_NAMES = ("rotor", "blade", "tower")
+BACKGROUND_SCALE = 4  # sky and ground are computed at 1/4 resolution and resized (they are smooth)
+LOD_ROTOR_PX = 150.0  # distractors whose rotor looks smaller than this (params.camera) get coarse meshes
+_LOCAL_PART = {
+    "tower": PART_TOWER,
+    "nacelle": PART_NACELLE,
+    "hub": PART_HUB,
+    "tp": PART_TP,
+    **{f"blade{k}": PART_BLADE0 + k for k in range(3)},
+}
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """One labelled object of a frame.
+
+    Attributes:
+        category: ``"rotor"``, ``"blade"`` or ``"tower"`` (class id = index in ``CLASS_NAMES``).
+        turbine: turbine index (0 = main).
+        blade: blade index 0-2 for blades, else None.
+        part_ids: ``Frame.seg`` values belonging to the object (rotor = hub + 3 blades; tower
+            includes the offshore transition piece).
+        amodal_box: (x1, y1, x2, y2) float pixels of the full silhouette (may extend outside).
+        amodal_px: silhouette pixels including those outside the frame.
+        amodal_px_in_frame: silhouette pixels inside the frame (occlusion ignored).
+    """
+
+    category: str
+    turbine: int
+    blade: int | None
+    part_ids: tuple[int, ...]
+    amodal_box: tuple[float, float, float, float]
+    amodal_px: int
+    amodal_px_in_frame: int
+
+    @property
+    def class_id(self) -> int:
+        return CLASS_NAMES.index(self.category)
+
+
+@dataclass
+class Frame:
+    """A rendered, labelled image.
+
+    Attributes:
+        rgb: (H, W, 3) uint8 RGB.
+        depth: (H, W) float32 planar z-depth (m); ground/sea included, ``inf`` where sky.
+        seg: (H, W) int32 part id, -1 = sky/ground/sea/unlabelled.
+        objects: labelled objects (those with at least one silhouette pixel in the frame).
+        camera: the camera used.
+        timings: seconds per stage (``build``, ``render``, ``post``, ``labels``, ``effects``, ``total``).
+    """
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    seg: np.ndarray
+    objects: list[SceneObject]
+    camera: CameraParams
+    timings: dict[str, float]
+
+
+class Simulator:
+    """Owns one pybullet DIRECT client; builds worlds from :class:`SceneParams` and renders them.
+
+    Args:
+        cfg: scene configuration (texture bank size/seed and sensor effects are read from it).
+        width, height: default image size (pixels) for :meth:`render`.
+
+    Use as a context manager or call :meth:`close`.
+    """
+
+    def __init__(self, cfg: SceneConfig, width: int, height: int) -> None:
+        if width <= 0 or height <= 0:
+            raise ConfigError(f"image size: {width}x{height} (expected positive width and height in pixels)")
+        self.cfg = cfg
+        self.width, self.height = int(width), int(height)
+        p = _pybullet()
+        self._p = p
+        self.client: int = p.connect(p.DIRECT)
+        self._closed = False
+        self.bank = BackgroundBank.build(cfg.sky.bank_seed, cfg.sky.bank_size)
+        self._effects = build_effects(cfg.effects)
+        self.turbines: list[TurbineInfo] = []
+        self.params: SceneParams | None = None
+        self._lut = np.full(256, -1, np.int32)
+        # part id -> (world vertices (N, 3), silhouette pieces, coarse pieces)
+        self._part_vertices: dict[int, tuple[np.ndarray, tuple, tuple]] = {}
+
+    # -- lifecycle -------------------------------------------------------------------------
+    def close(self) -> None:
+        """Disconnect the pybullet client (idempotent)."""
+        if not self._closed:
+            self._closed = True
+            try:
+                self._p.disconnect(physicsClientId=self.client)
+            except self._p.error:  # already gone (e.g. interpreter shutdown)
+                pass
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        if not getattr(self, "_closed", True):
+            self.close()
+
+    # -- world -----------------------------------------------------------------------------
+    def build(self, params: SceneParams) -> list[TurbineInfo]:
+        """(Re)create the world: all turbines of ``params`` as static bodies with collision shapes.
+
+        The camera of ``params`` is not used; render any view with :meth:`render_view`.
+        Parts are scaled unit shapes from a fixed library, so rebuilding does not grow memory.
+        """
+        cid = self.client
+        p = self._p
+        p.resetSimulation(physicsClientId=cid)
+        p.setGravity(0, 0, -9.81, physicsClientId=cid)
+        self.params = params
+        self.turbines = []
+        self._part_vertices = {}
+        body_to_part: dict[int, int] = {}
+        cam = params.camera
+        for ti, t in enumerate(params.turbines):
+            dist = float(np.linalg.norm(hub_position(t) - np.asarray(cam.position)))
+            lod = (
+                1 if ti > 0 and 2 * t.rotor_radius_m * cam.focal_px() / max(dist, 1e-3) < LOD_ROTOR_PX else 0
+            )
+            parts = turbine_parts(t, lod)
+            body_ids, part_ids = {}, {}
+            for part in parts:
+                uid = create_part(cid, part, collision=ti == 0 or self.cfg.distractors.collision_shapes)
+                pid = ti * PARTS_PER_TURBINE + _LOCAL_PART[part.name]
+                body_ids[part.name], part_ids[part.name] = uid, pid
+                body_to_part[uid] = pid
+                self._part_vertices[pid] = (
+                    part.world_vertices(),
+                    part.shape.pieces,
+                    part.shape.coarse_pieces,
+                )
+            axis, _, _ = rotor_frame(t)
+            by_name = {q.name: q for q in parts}
+            self.turbines.append(
+                TurbineInfo(
+                    base_xyz=np.asarray(t.base_xyz, dtype=np.float64),
+                    hub_xyz=by_name["hub"].translation.copy(),
+                    rotor_axis=axis,
+                    rotor_radius_m=t.rotor_radius_m,
+                    hub_height_m=t.hub_height_m,
+                    tower_top_radius_m=t.tower_top_radius_m,
+                    tower_base_radius_m=t.tower_base_radius_m,
+                    tower_base_z_m=float(by_name["tower"].translation[2]),
+                    body_ids=body_ids,
+                    part_ids=part_ids,
+                    blades=blade_infos(parts),
+                    params=t,
+                )
+            )
+        lut = np.full(max(max(body_to_part) + 1, 256), -1, np.int32)  # body id -> part id
+        for uid, pid in body_to_part.items():
+            lut[uid] = pid
+        self._lut = lut
+        return self.turbines
+
+    # -- rendering -------------------------------------------------------------------------
+    def camera_image(self, camera: CameraParams, shadow: bool | None = None) -> tuple:
+        """The bare ``p.getCameraImage`` call used by :meth:`render_view` (pybullet's tuple)."""
+        light = self.params.light if self.params is not None else None
+        kw = {}
+        if light is not None:
+            kw = dict(
+                lightDirection=list(light.direction),
+                lightColor=list(light.colour),
+                lightAmbientCoeff=light.ambient,
+                lightDiffuseCoeff=light.diffuse,
+                lightSpecularCoeff=light.specular,
+                lightDistance=max(camera.far, 1000.0),
+                shadow=int(light.shadow if shadow is None else shadow),
+            )
+        p = self._p
+        return p.getCameraImage(
+            camera.width,
+            camera.height,
+            viewMatrix=camera.pybullet_view(),
+            projectionMatrix=camera.pybullet_projection(),
+            renderer=p.ER_TINY_RENDERER,
+            physicsClientId=self.client,
+            **kw,
+        )
+
+    def render(self, params: SceneParams) -> Frame:
+        """Build the world of ``params`` and render ``params.camera`` with all post-processing."""
+        t0 = time.perf_counter()
+        self.build(params)
+        t_build = time.perf_counter() - t0
+        frame = self.render_view(params.camera, effects=True)
+        frame.timings["build"] = t_build
+        frame.timings["total"] += t_build
+        return frame
+
+    def render_view(
+        self, camera: CameraParams, effects: bool = True, effects_seed: int | None = None
+    ) -> Frame:
+        """Render the current world from ``camera`` (e.g. a drone's) with sky, haze and sensor effects.
+
+        Args:
+            camera: any camera; its width/height set the image size.
+            effects: apply the configured sensor effects.
+            effects_seed: seed of the effects; default: the built params' ``effects_seed``.
+        """
+        if self.params is None:
+            raise RuntimeError("Simulator.render_view() needs a world: call build(params) first")
+        params = self.params
+        t0 = time.perf_counter()
+        _, _, rgba, zbuf, seg_raw = self.camera_image(camera)
+        t1 = time.perf_counter()
+        h, w = camera.height, camera.width
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)
+        seg_raw = np.asarray(seg_raw, dtype=np.int32).reshape(h, w)
+        zbuf = np.asarray(zbuf, dtype=np.float32).reshape(h, w)
+        seg = self._part_ids(seg_raw)
+        body = seg_raw >= 0
+        near, far = np.float32(camera.near), np.float32(camera.far)
+        depth = ground_depth(camera)
+        depth[body] = far * near / (far - (far - near) * zbuf[body])
+        bg, air = background(
+            self.bank,
+            camera,
+            params.sky,
+            params.ground,
+            params.haze,
+            BACKGROUND_SCALE,
+            params.light,
+            self._ground_shadow(camera),
+        )
+        rgb = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if bg.shape[:2] != (h, w) else bg
+        cv2.copyTo(cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB), body.view(np.uint8), rgb)
+        apply_haze(rgb, depth, body, params.haze.beta_per_m, air)
+        t2 = time.perf_counter()
+        objects = self._objects(camera)
+        t3 = time.perf_counter()
+        if effects:
+            rgb = apply_effects(
+                self._effects, rgb, params.effects_seed if effects_seed is None else effects_seed
+            )
+        t4 = time.perf_counter()
+        timings = {
+            "render": t1 - t0,
+            "post": t2 - t1,
+            "labels": t3 - t2,
+            "effects": t4 - t3,
+            "total": t4 - t0,
+        }
+        return Frame(np.ascontiguousarray(rgb), depth, seg, objects, camera, timings)
+
+    def _ground_shadow(self, camera: CameraParams) -> tuple[np.ndarray, float] | None:
+        """Mask (background resolution) and brightness factor of the turbines' shadows on the ground."""
+        params = self.params
+        light = params.light
+        if not self.cfg.light.ground_shadows or params.sky.kind == "overcast":
+            return None
+        parts = []
+        lx, ly, lz = light.direction
+        for info in self.turbines:
+            # the shadow lies between the tower base and the hub's shadow point: cull it like a turbine
+            tip = info.hub_xyz - info.hub_xyz[2] / max(lz, 0.02) * np.array([lx, ly, lz])
+            centre = 0.5 * (info.base_xyz + tip)
+            radius = 0.5 * np.linalg.norm(tip - info.base_xyz) + 1.2 * info.rotor_radius_m
+            if self._sphere_visible(camera, centre, radius):
+                parts += [(v, c) for pid in info.part_ids.values() for v, _, c in [self._part_vertices[pid]]]
+        mask = shadow_mask(camera, parts, light.direction, BACKGROUND_SCALE) if parts else None
+        if mask is None:
+            return None
+        k = shadow_factor(light.ambient, light.diffuse, light.sun_elevation_deg)
+        if params.ground.offshore:  # water shows shadows weakly
+            k = 1.0 - 0.5 * (1.0 - k)
+        return mask, k
+
+    def _part_ids(self, seg_raw: np.ndarray) -> np.ndarray:
+        """Map pybullet body ids (-1 = nothing) to part ids (-1 = unlabelled); bodies not built here -> -1."""
+        lut = self._lut
+        if len(lut) == 256 and seg_raw.max(initial=-1) < 255:
+            # the common case: one byte lookup; -1 wraps to 255, whose entry is -1
+            return cv2.LUT(seg_raw.astype(np.uint8), lut)
+        ext = np.full(max(len(lut), int(seg_raw.max()) + 1), -1, np.int32)
+        ext[: len(lut)] = lut
+        return np.where(seg_raw >= 0, ext[np.maximum(seg_raw, 0)], -1).astype(np.int32)
+
+    def _maybe_visible(self, camera: CameraParams, info: TurbineInfo) -> bool:
+        """False when the turbine's bounding sphere lies fully outside the view frustum."""
+        centre = info.base_xyz + [0.0, 0.0, 0.5 * info.hub_height_m]
+        return self._sphere_visible(camera, centre, 0.5 * info.hub_height_m + info.rotor_radius_m + 20.0)
+
+    @staticmethod
+    def _sphere_visible(camera: CameraParams, centre: np.ndarray, radius: float) -> bool:
+        """False when the sphere lies fully outside the view frustum (conservative test)."""
+        rel = centre - np.asarray(camera.position)
+        r = camera.rotation()
+        x, y, z = r @ rel
+        depth = -z
+        if depth < -radius:
+            return False
+        ty = np.tan(np.radians(camera.fov_deg) / 2)
+        tx = ty * camera.width / camera.height
+        # distance from the sphere centre to each side plane of the frustum
+        for t, c in ((tx, x), (ty, y)):
+            if (abs(c) - t * depth) / np.sqrt(1 + t * t) > radius:
+                return False
+        return True
+
+    def _objects(self, camera: CameraParams) -> list[SceneObject]:
+        out: list[SceneObject] = []
+        for ti, info in enumerate(self.turbines):
+            if not self._maybe_visible(camera, info):
+                continue
+            polys = {}
+            for name in ("hub", "blade0", "blade1", "blade2", "tower", "tp"):
+                if name in info.part_ids:
+                    world, pieces, _ = self._part_vertices[info.part_ids[name]]
+                    polys[name] = part_polygons(camera, world, pieces)
+            groups: list[tuple[str, int | None, tuple[str, ...]]] = [
+                ("rotor", None, ("hub", "blade0", "blade1", "blade2")),
+                *[("blade", k, (f"blade{k}",)) for k in range(3)],
+                ("tower", None, ("tower", "tp") if "tp" in info.part_ids else ("tower",)),
+            ]
+            for cat, blade, names in groups:
+                sil = rasterise(camera, [q for n in names for q in polys[n]])
+                if sil is None or sil.px_in_frame == 0:
+                    continue
+                pids = tuple(info.part_ids[n] for n in names)
+                out.append(SceneObject(cat, ti, blade, pids, sil.box, sil.px, sil.px_in_frame))
+        return out
