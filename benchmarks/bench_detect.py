@@ -99,6 +99,7 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--nc", type=int, default=80)
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "detect.json")
+    parser.add_argument("--note", action="append", default=[], help="Free-text note stored in the JSON.")
     args = parser.parse_args()
 
     cores = os.cpu_count() or 1
@@ -152,6 +153,11 @@ def main() -> None:
         "detector_predict_640x480_at_640": {**e2e, "channels_last": detector.channels_last},
         "reference_b1_ms": REFERENCE_MS,
         "speedup_vs_reference_b1": speedup,
+        "channels_last_speedup": {
+            key: round(results["contiguous"][key]["median_ms"] / results["channels_last"][key]["median_ms"], 2)
+            for key in results["contiguous"]
+        },
+        "notes": args.note,
     }
     atomic_write_json(args.out, report)
     print(f"wrote {args.out}: best {best}, speed-up vs reference {speedup}")

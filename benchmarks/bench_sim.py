@@ -2,7 +2,8 @@
 
 Writes ``benchmarks/results/sim.json``: mean and median milliseconds of world building, the
 pybullet render, background/haze compositing, amodal labels and sensor effects at the given
-resolution, the share of ``render()`` spent outside ``getCameraImage`` and world building, the
+resolution (wall clock), the share of ``render()`` spent outside ``getCameraImage`` and world building
+(wall clock and CPU time: each world is built and rendered bare a second time for the CPU figure), the
 resident memory before and after (the world is rebuilt for every image, so it must not grow),
 and the machine load (``os.getloadavg``), since the machine may be shared.
 
@@ -53,13 +54,21 @@ def main() -> None:
     rss_warm = _rss_mb()
     stages: dict[str, list[float]] = {}
     raw_render: list[float] = []
+    cpu_render: list[float] = []
+    cpu_raw: list[float] = []
     for prm in params:
+        c0 = time.process_time()
         frame = sim.render(prm)
+        cpu_render.append((time.process_time() - c0) * 1000)
         for k, v in frame.timings.items():
             stages.setdefault(k, []).append(v * 1000)
         t1 = time.perf_counter()
         sim.camera_image(prm.camera)  # the bare call on the same world
         raw_render.append((time.perf_counter() - t1) * 1000)
+        c0 = time.process_time()
+        sim.build(prm)
+        sim.camera_image(prm.camera)
+        cpu_raw.append((time.process_time() - c0) * 1000)
     rss_end = _rss_mb()
     sim.close()
 
@@ -81,6 +90,13 @@ def main() -> None:
         "bare_get_camera_image": stats(raw_render),
         "outside_render_and_build_ms": round(extra, 2),
         "raw_over_render_ratio": round(raw / total, 3),
+        "cpu": {
+            "note": "CPU ms per image of this process (load-independent): render() vs build + bare getCameraImage",
+            "render_ms": round(float(np.mean(cpu_render)), 2),
+            "build_and_get_camera_image_ms": round(float(np.mean(cpu_raw)), 2),
+            "outside_ms": round(float(np.mean(cpu_render) - np.mean(cpu_raw)), 2),
+            "raw_over_render_ratio": round(float(np.mean(cpu_raw) / np.mean(cpu_render)), 3),
+        },
         "rss_mb": {
             "before_simulator": round(rss0, 1),
             "after_warmup": round(rss_warm, 1),

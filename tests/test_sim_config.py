@@ -175,8 +175,10 @@ def test_scene_docs_list_every_field():
     assert not missing
 
 
-def test_silhouette_counts_pixel_centres_inside_and_outside_the_frame():
-    from wtkit.sim.silhouette import rasterise
+def test_silhouette_counts_sample_points_inside_and_outside_the_frame():
+    from wtkit.sim.silhouette import SAMPLE_OFFSET, rasterise, rasterise_groups
+
+    assert SAMPLE_OFFSET == (0.0, 1.0)  # pixel (x, y) is sampled at (x, y + 1), as TinyRenderer does
 
     cam = CameraParams(position=(0.0, 0.0, 0.0), target=(1.0, 0.0, 0.0), width=40, height=30)
     square = np.array([[30.0, 10.0], [50.0, 10.0], [50.0, 20.0], [30.0, 20.0]], np.float32)  # half outside
@@ -186,9 +188,19 @@ def test_silhouette_counts_pixel_centres_inside_and_outside_the_frame():
     assert sil.px_in_frame == 100
     thin = np.array(
         [[5.2, 5.0], [25.2, 5.0], [25.2, 5.8], [5.2, 5.8]], np.float32
-    )  # covers one row of centres
+    )  # covers one row of sample points (y + 1 = 5.0) and columns 6..25
     assert rasterise(cam, [thin]).px == 20
     assert rasterise(cam, []) is None
+    # overlapping pieces count once; groups share polygons
+    a = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]], np.float32)
+    b = a + np.float32(5.0)
+    sa, sab = rasterise_groups(cam, [a, b], [[0], [0, 1]])
+    assert sa.px == 100 and sab.px == 175 and sab.box == (0.0, 0.0, 15.0, 15.0)
+    # a triangle: row y covers columns x < 20 - 2 (y + 1); row -1 (sample y + 1 = 0) lies above the frame
+    tri = np.array([[0.0, 0.0], [20.0, 0.0], [0.0, 10.0]], np.float32)
+    sil = rasterise(cam, [tri])
+    assert sil.px == sum(20 - 2 * (y + 1) for y in range(-1, 9)) == 110
+    assert sil.px_in_frame == sum(20 - 2 * (y + 1) for y in range(0, 9)) == 90
 
 
 def test_haze_blends_towards_the_air_light_with_depth():

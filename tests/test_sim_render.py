@@ -87,16 +87,72 @@ def test_frontal_view_labels_agree_with_the_mask(sim, cfg):
         x1, y1, x2, y2, n = modal_box(frame.seg, o.part_ids)
         ax1, ay1, ax2, ay2 = o.amodal_box
         assert ax1 - 1 <= x1 and ay1 - 1 <= y1 and x2 <= ax2 + 1 and y2 <= ay2 + 1, o
-        assert (
-            n <= o.amodal_px_in_frame * 1.15 + 4
-        )  # visible pixels never exceed the silhouette (raster slack)
+        assert n <= o.amodal_px_in_frame  # the silhouette samples pixels where the renderer does
         assert o.amodal_px_in_frame <= o.amodal_px
     # unoccluded blades: silhouette area matches the rendered mask
     for k in range(3):
         o = objs[("blade", k)]
-        assert (
-            abs(modal_box(frame.seg, o.part_ids)[4] - o.amodal_px_in_frame) <= 0.2 * o.amodal_px_in_frame + 6
-        )
+        assert abs(modal_box(frame.seg, o.part_ids)[4] - o.amodal_px_in_frame) <= 0.1 * o.amodal_px_in_frame + 3
+
+
+def test_unoccluded_untruncated_rotor_has_visibility_near_one():
+    cfg = load_scene_config(None, {"distractors.count": [0, 0], "distractors.occluder_prob": 0.0})
+    w, h = 320, 240
+    with Simulator(cfg, w, h) as s:
+        for i in range(4):
+            # seen from the front nothing stands before the rotor (hub + blades)
+            prm = frontal(sample_scene(np.random.default_rng([1, i]), cfg, w, h), 3.0, w, h)
+            frame = s.render(prm)
+            rotor = next(o for o in frame.objects if o.turbine == 0 and o.category == "rotor")
+            assert rotor.amodal_px == rotor.amodal_px_in_frame > 150  # untruncated
+            visible = modal_box(frame.seg, rotor.part_ids)[4]
+            assert 0.9 <= visible / rotor.amodal_px <= 1.0
+
+
+def test_silhouette_samples_pixels_like_the_renderer(sim, cfg):
+    from wtkit.sim.silhouette import coverage_mask, hulls
+
+    prm = frontal(sample_scene(np.random.default_rng([0, 2]), cfg, W, H), distance_factor=2.0)
+    frame = sim.render(prm)
+    geo = sim._turbine_geometry(0)
+    uv, depth = prm.camera.project(geo.vertices)
+    tower = hulls(uv.astype(np.float32), depth, geo.pieces["tower"], prm.camera.near)
+    mask = coverage_mask(prm.camera, tower)
+    rendered = frame.seg == sim.turbines[0].part_ids["tower"]
+    assert rendered.sum() > 100
+    assert not (rendered & ~mask).any()  # no rendered tower pixel outside the silhouette
+    # pixel centres instead of the renderer's sample point would miss part of the tower's edge
+    assert (rendered & ~coverage_mask(prm.camera, tower, (0.5, 0.5))).any()
+
+
+def test_background_images_show_no_turbine():
+    cfg = load_scene_config(None, {"camera.background_prob": 1.0, "effects.enabled": False})
+    with Simulator(cfg, W, H) as s:
+        for i in range(6):
+            prm = sample_scene(np.random.default_rng([0, i]), cfg, W, H)
+            frame = s.render(prm)
+            assert frame.objects == []
+            assert (frame.seg == -1).all()
+    # the draw comes last: everything but the camera is the same as without background images
+    plain = sample_scene(np.random.default_rng([0, 0]), load_scene_config(None), W, H)
+    other = sample_scene(np.random.default_rng([0, 0]), cfg, W, H)
+    assert other.turbines == plain.turbines and other.effects_seed == plain.effects_seed
+    assert other.camera != plain.camera
+
+
+def test_simulator_prints_nothing(tmp_path):
+    import subprocess
+    import sys
+
+    code = (
+        "from wtkit.sim import Simulator, load_scene_config\n"
+        "s = Simulator(load_scene_config(None), 32, 24)\n"
+        "s.close()\n"
+        "import sys; print(sorted(m for m in ('torch', 'pybullet', 'albumentations') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stderr == ""
+    assert out.stdout == "['albumentations', 'pybullet']\n"  # the banner is gone; torch not imported
 
 
 def test_truncated_rotor_reports_pixels_outside_the_frame(sim, cfg):

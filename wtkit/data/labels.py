@@ -80,12 +80,20 @@ def visible_box(stats: PartStats, part_ids: Iterable[int]) -> tuple[Box | None, 
         ``(box, pixels)``: the half-open pixel box (``None`` when no pixel is visible) and the
         number of visible pixels.
     """
-    sel = np.flatnonzero(np.isin(stats.ids, np.asarray(list(part_ids), np.int64)))
+    ids = stats.ids
+    if ids.size == 0:
+        return None, 0
+    wanted = np.asarray(list(part_ids), np.int64)
+    pos = np.minimum(np.searchsorted(ids, wanted), ids.size - 1)  # ids are sorted: no np.isin needed
+    sel = np.unique(pos[ids[pos] == wanted])
     if sel.size == 0:
         return None, 0
     pixels = int(stats.count[sel].sum())
-    rows = np.flatnonzero(stats.rows[sel].any(axis=0))
-    cols = np.flatnonzero(stats.cols[sel].any(axis=0))
+    if sel.size == 1:
+        rows, cols = np.flatnonzero(stats.rows[sel[0]]), np.flatnonzero(stats.cols[sel[0]])
+    else:
+        rows = np.flatnonzero(stats.rows[sel].any(axis=0))
+        cols = np.flatnonzero(stats.cols[sel].any(axis=0))
     return (int(cols[0]), int(rows[0]), int(cols[-1]) + 1, int(rows[-1]) + 1), pixels
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 import contextlib
 import os
 import resource
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -32,7 +31,7 @@ DEPTH_UNIT_M = 0.01
 
 def encode_image(rgb: np.ndarray, image_format: str, jpeg_quality: int) -> bytes:
     """Encode an RGB uint8 (H, W, 3) image as JPEG (given quality, 4:2:0) or PNG (OpenCV defaults)."""
-    bgr = np.ascontiguousarray(rgb[..., ::-1])
+    bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
     params = [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality] if image_format == "jpg" else []
     ok, buf = cv2.imencode(f".{image_format}", bgr, params)
     if not ok:
@@ -143,33 +142,13 @@ def make_image(sim: Simulator, cfg: GenConfig, layout: Layout, index: int, split
     return record
 
 
-@contextlib.contextmanager
-def _albumentations_without_torch() -> Iterator[None]:
-    """While active, a first ``import albumentations`` skips its optional torch integration.
-
-    albumentations imports ``albumentations.pytorch`` (and with it torch: about 500 MB and seconds
-    per process) whenever torch is installed; rendering never needs it. The block is lifted on exit,
-    so a later explicit ``import albumentations.pytorch`` imports it normally.
-    """
-    block = "albumentations" not in sys.modules and "albumentations.pytorch" not in sys.modules
-    if block:
-        sys.modules["albumentations.pytorch"] = None  # type: ignore[assignment]
-    try:
-        yield
-    finally:
-        if block and "albumentations.pytorch" in sys.modules and sys.modules["albumentations.pytorch"] is None:
-            del sys.modules["albumentations.pytorch"]
-
-
 def open_simulator(cfg: GenConfig) -> Simulator:
-    """A Simulator for ``cfg``'s scene and resolution, built without importing torch.
+    """A Simulator for ``cfg``'s scene and resolution.
 
-    Also turns off albumentations' online version check (``NO_ALBUMENTATIONS_UPDATE``): rendering
-    makes no network requests.
+    The Simulator imports albumentations without torch and without its online version check
+    (see ``wtkit.sim.effects.import_albumentations``), so a worker stays light.
     """
-    os.environ.setdefault("NO_ALBUMENTATIONS_UPDATE", "1")
-    with _albumentations_without_torch():
-        return Simulator(cfg.scene, cfg.width, cfg.height)
+    return Simulator(cfg.scene, cfg.width, cfg.height)
 
 
 def peak_rss_mb() -> float:

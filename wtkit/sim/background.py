@@ -38,6 +38,15 @@ def fractal_noise(
     return img.astype(np.float32)
 
 
+def _wrap(x: np.ndarray, n: float) -> np.ndarray:
+    """``x`` modulo ``n`` for float32 texture coordinates (``np.mod`` is ~30x slower on float32).
+
+    The result lies in [0, n]; ``n`` itself wraps to texel 0 under ``cv2.BORDER_WRAP``.
+    """
+    n = np.float32(n)
+    return x - np.floor(x * (np.float32(1.0) / n)) * n
+
+
 def _mix(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     return a + (b - a) * t[..., None]
 
@@ -184,22 +193,29 @@ class BackgroundBank:
 
 
 def sky_image(
-    bank: BackgroundBank, cam: CameraParams, sky: object, scale: int
+    bank: BackgroundBank,
+    cam: CameraParams,
+    sky: object,
+    scale: int,
+    rays: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sky seen by ``cam`` at ``1/scale`` resolution (every pixel, also below the horizon).
 
+    Args:
+        rays: ``cam.ray_components(scale)`` when the caller has them already.
+
     Returns:
         ``(rgb, elevation_deg, column)``: (h, w, 3) uint8 sky, and per pixel the ray elevation
-        (degrees, negative below the horizon) and the panorama column it was looked up at.
+        (degrees, negative below the horizon) and the panorama column it was looked up at
+        (not reduced modulo the panorama width; ``cv2.BORDER_WRAP`` wraps it).
     """
-    dx, dy, dz, _ = cam.ray_components(scale)
+    dx, dy, dz, _ = cam.ray_components(scale) if rays is None else rays
     el = np.arcsin(dz / np.sqrt(dx * dx + dy * dy + dz * dz)) * np.float32(180 / math.pi)
     pano = bank.skies[sky.kind][sky.index % len(bank.skies[sky.kind])]
     row = (np.float32(1.0) - np.maximum(el, np.float32(0.0)) / np.float32(90.0)) * np.float32(SKY_H - 1)
-    col = np.mod(
-        (np.arctan2(dy, dx) * np.float32(180 / math.pi) - np.float32(sky.rotation_deg))
-        * np.float32(SKY_W / 360.0),
-        np.float32(SKY_W),
+    # azimuth in [-180, 180] minus a rotation in [0, 360): +720 keeps the column positive
+    col = (np.arctan2(dy, dx) * np.float32(180 / math.pi) + np.float32(720.0 - sky.rotation_deg)) * np.float32(
+        SKY_W / 360.0
     )
     return cv2.remap(pano, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP), el, col
 
@@ -216,16 +232,24 @@ def _distant_hills(
 ) -> None:
     """Blend a hazy band of hills/treelines (about 12 km away) just above the horizon, in place."""
     profile = bank.hills[ground.index % len(bank.hills)]
-    i0 = np.minimum(col.astype(np.int32), SKY_W - 1)
+    # only the rows of the band: from the horizon to the highest hill top
+    band = (el >= np.float32(-0.05)) & (el < np.float32(profile.max()))
+    rows = np.flatnonzero(band.any(axis=1))
+    if rows.size == 0:
+        return
+    sl = slice(int(rows[0]), int(rows[-1]) + 1)
+    el, col, region = el[sl], col[sl], out[sl]
+    i0 = col.astype(np.int32)
     frac = col - i0
+    i0 %= SKY_W
     top = profile[i0] * (1 - frac) + profile[(i0 + 1) % SKY_W] * frac  # degrees above the horizon
     alpha = np.clip((top - el) / np.float32(0.12), 0.0, 1.0) * (el >= np.float32(-0.05))
     if not alpha.any():
         return
     base = np.array([62, 80, 60], np.float32) * light_rgb * np.asarray(ground.tint, np.float32)
     colour = air + (base - air) * np.float32(math.exp(-haze.beta_per_m * 12000.0))
-    blended = out + (colour - out.astype(np.float32)) * alpha[..., None]
-    out[...] = np.clip(blended, 0, 255).astype(np.uint8)
+    blended = region + (colour - region.astype(np.float32)) * alpha[..., None]
+    region[...] = np.clip(blended, 0, 255).astype(np.uint8)
 
 
 def ground_light(light: object | None) -> np.ndarray:
@@ -266,12 +290,18 @@ def background(
     """
     kind, idx = sky.kind, sky.index % len(bank.skies[sky.kind])
     air = bank.horizon_colour(kind, idx)
-    out, el, col = sky_image(bank, cam, sky, scale)
-    light_rgb = ground_light(light)
-    if not ground.offshore:
-        _distant_hills(bank, out, el, col, ground, haze, air, light_rgb)
-    dx, dy, dz, _ = cam.ray_components(scale)
+    rays = cam.ray_components(scale)
+    dx, dy, dz, fwd = rays
     below = dz < -1e-6
+    light_rgb = ground_light(light)
+    # the sky only where a row shows some: the ground replaces every pixel below the horizon
+    sky_rows = np.flatnonzero(~below.all(axis=1))
+    out = np.empty((*dz.shape, 3), np.uint8)
+    if sky_rows.size:
+        ssl = slice(int(sky_rows[0]), int(sky_rows[-1]) + 1)
+        out[ssl], el, col = sky_image(bank, cam, sky, scale, (dx[ssl], dy[ssl], dz[ssl], fwd))
+        if not ground.offshore:
+            _distant_hills(bank, out[ssl], el, col, ground, haze, air, light_rgb)
     rows = np.flatnonzero(below.any(axis=1))
     if rows.size == 0:
         return out, air
@@ -292,7 +322,7 @@ def background(
     footprint = dist * n2 / (f * np.maximum(-dz, np.float32(1e-6)) * np.sqrt(n2))
     tint = np.asarray(ground.tint, np.float32) * light_rgb
     # a low-frequency brightness modulation with a period unrelated to the texture tile hides tiling
-    lx, ly = np.mod(gx / np.float32(11.3), GROUND_N), np.mod(gy / np.float32(11.3), GROUND_N)
+    lx, ly = _wrap(gx / np.float32(11.3), GROUND_N), _wrap(gy / np.float32(11.3), GROUND_N)
     patch = cv2.remap(
         bank.sea[(ground.index + 1) % len(bank.sea)], lx, ly, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP
     )
@@ -301,8 +331,8 @@ def background(
         tex = bank.sea[ground.index % len(bank.sea)]
         wave = cv2.remap(
             tex,
-            np.mod(gx / m, GROUND_N),
-            np.mod(gy / m, GROUND_N),
+            _wrap(gx / m, GROUND_N),
+            _wrap(gy / m, GROUND_N),
             cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_WRAP,
         )
@@ -317,7 +347,7 @@ def background(
     else:
         m = np.float32(LAND_M_PER_PX)
         i = ground.index % len(bank.land)
-        mx, my = np.mod(gx / m, GROUND_N), np.mod(gy / m, GROUND_N)
+        mx, my = _wrap(gx / m, GROUND_N), _wrap(gy / m, GROUND_N)
         sharp = cv2.remap(bank.land[i], mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP).astype(
             np.float32
         )
@@ -338,11 +368,23 @@ def ground_depth(cam: CameraParams) -> np.ndarray:
     """(H, W) float32 planar depth (m) of the plane z=0 along each pixel ray; inf where the ray misses it."""
     f = cam.focal_px()
     r = cam.rotation().astype(np.float32)
-    xs = ((np.arange(cam.width, dtype=np.float32) + 0.5) - cam.width / 2) / np.float32(f)
-    ys = -((np.arange(cam.height, dtype=np.float32) + 0.5) - cam.height / 2) / np.float32(f)
-    dz = xs[None, :] * r[0, 2] + (ys[:, None] * r[1, 2] - r[2, 2])
+    h, w = cam.height, cam.width
+    xs = ((np.arange(w, dtype=np.float32) + 0.5) - w / 2) / np.float32(f)
+    ys = -((np.arange(h, dtype=np.float32) + 0.5) - h / 2) / np.float32(f)
+    # -dz of the ray (unit planar depth) = row term + column term; the ground is hit where it is > 0
+    row_term = r[2, 2] - ys * r[1, 2]
+    col_term = -xs * r[0, 2]
+    lo, hi = float(col_term.min()), float(col_term.max())
+    eps = np.float32(1e-6)
+    d = np.full((h, w), np.inf, np.float32)
+    rows = np.flatnonzero(row_term + hi > eps)  # rows where some pixel sees the ground
+    if rows.size == 0:
+        return d
+    sl = slice(int(rows[0]), int(rows[-1]) + 1)
+    neg = np.add.outer(row_term[sl], col_term)
     cz = np.float32(max(cam.position[2], 1e-3))
-    with np.errstate(divide="ignore"):
-        d = cz / -dz
-    d[dz > -1e-6] = np.inf
+    if float(row_term[sl].min()) + lo > eps:  # every pixel of these rows sees the ground
+        np.divide(cz, neg, out=d[sl])
+    else:
+        np.divide(cz, neg, out=d[sl], where=neg > eps)
     return d

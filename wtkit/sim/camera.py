@@ -130,3 +130,16 @@ class CameraParams:
         fwd = -r[2]
         comps = [xs[None, :] * r[0, k] + ys[:, None] * r[1, k] + fwd[k] for k in range(3)]
         return comps[0], comps[1], comps[2], fwd
+
+
+def sphere_in_view(cam: CameraParams, centre: np.ndarray, radius: float) -> bool:
+    """False when a sphere (world centre, radius in m) lies fully outside the view frustum (conservative)."""
+    rel = np.asarray(centre, dtype=np.float64) - np.asarray(cam.position)
+    x, y, z = cam.rotation() @ rel
+    depth = -z
+    if depth < -radius:
+        return False
+    ty = math.tan(math.radians(cam.fov_deg) / 2)
+    tx = ty * cam.width / cam.height
+    # distance from the sphere centre to each side plane of the frustum
+    return all((abs(c) - t * depth) / math.sqrt(1 + t * t) <= radius for t, c in ((tx, x), (ty, y)))

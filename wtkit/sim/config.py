@@ -105,6 +105,10 @@ class CameraConfig:
         "look-at offset from the hub as a fraction of the rotor radius (off-centre/truncated rotors)",
     )
     tower_look_prob: float = _f(0.2, "probability that the look-at point is moved down the tower")
+    background_prob: float = _f(
+        0.03,
+        "probability of a background image: the camera turns away from every turbine (no labels)",
+    )
     roll_deg: Range = _f((-4.0, 4.0), "camera roll jitter (degrees)")
     min_height_m: float = _f(2.0, "lowest camera height above ground or sea (m)")
     max_height_m: float = _f(
@@ -123,6 +127,7 @@ class CameraConfig:
         check_range("camera.elevation_deg", self.elevation_deg, -80.0, 80.0)
         check_range("camera.target_jitter", self.target_jitter, 0.0, 5.0)
         _check_prob("camera.tower_look_prob", self.tower_look_prob)
+        _check_prob("camera.background_prob", self.background_prob)
         check_range("camera.roll_deg", self.roll_deg, -180.0, 180.0)
         check_value("camera.min_height_m", self.min_height_m, 0.0)
         if self.max_height_m < self.min_height_m:
@@ -246,18 +251,20 @@ class EffectsConfig:
     enabled: bool = _f(True, "apply the sensor effects at all")
     motion_blur_prob: float = _f(0.15, "probability of motion blur")
     motion_blur_px: tuple[int, int] = _f((3, 9), "motion-blur kernel size range (odd pixels)")
-    defocus_prob: float = _f(0.05, "probability of defocus blur")
+    defocus_prob: float = _f(0.03, "probability of defocus blur (~8 ms)")
     defocus_radius_px: tuple[int, int] = _f((1, 3), "defocus disc radius range (pixels)")
-    iso_noise_prob: float = _f(0.05, "probability of ISO sensor noise (colour + luminance; costs ~30 ms)")
+    iso_noise_prob: float = _f(0.02, "probability of ISO sensor noise (colour + luminance; ~19 ms)")
     iso_noise_intensity: Range = _f((0.03, 0.15), "ISO noise intensity range")
-    gauss_noise_prob: float = _f(0.2, "probability of Gaussian sensor noise (2-pixel grain)")
+    gauss_noise_prob: float = _f(
+        0.2, "probability of Gaussian sensor noise (2-pixel grain, a window of a precomputed bank)"
+    )
     gauss_noise_std: Range = _f((0.01, 0.04), "Gaussian noise standard deviation (fraction of 255)")
-    colour_jitter_prob: float = _f(0.4, "probability of brightness/contrast/saturation/hue jitter")
+    colour_jitter_prob: float = _f(0.2, "probability of brightness/contrast/saturation/hue jitter (~2 ms)")
     brightness: float = _f(0.15, "brightness jitter (+-fraction)")
     contrast: float = _f(0.15, "contrast jitter (+-fraction)")
     saturation: float = _f(0.2, "saturation jitter (+-fraction)")
     hue: float = _f(0.02, "hue jitter (+-fraction of the hue circle)")
-    jpeg_prob: float = _f(0.3, "probability of a JPEG compression round trip")
+    jpeg_prob: float = _f(0.2, "probability of a JPEG compression round trip (~1.6 ms)")
     jpeg_quality: tuple[int, int] = _f((50, 95), "JPEG quality range")
 
     def __post_init__(self) -> None:

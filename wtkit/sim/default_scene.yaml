@@ -42,6 +42,8 @@ camera:  # camera placement
   target_jitter: [0.0, 0.8]
   # probability that the look-at point is moved down the tower
   tower_look_prob: 0.2
+  # probability of a background image: the camera turns away from every turbine (no labels)
+  background_prob: 0.03
   # camera roll jitter (degrees)
   roll_deg: [-4.0, 4.0]
   # lowest camera height above ground or sea (m)
@@ -112,20 +114,20 @@ effects:  # sensor effects
   motion_blur_prob: 0.15
   # motion-blur kernel size range (odd pixels)
   motion_blur_px: [3, 9]
-  # probability of defocus blur
-  defocus_prob: 0.05
+  # probability of defocus blur (~8 ms)
+  defocus_prob: 0.03
   # defocus disc radius range (pixels)
   defocus_radius_px: [1, 3]
-  # probability of ISO sensor noise (colour + luminance; costs ~30 ms)
-  iso_noise_prob: 0.05
+  # probability of ISO sensor noise (colour + luminance; ~19 ms)
+  iso_noise_prob: 0.02
   # ISO noise intensity range
   iso_noise_intensity: [0.03, 0.15]
-  # probability of Gaussian sensor noise (2-pixel grain)
+  # probability of Gaussian sensor noise (2-pixel grain, a window of a precomputed bank)
   gauss_noise_prob: 0.2
   # Gaussian noise standard deviation (fraction of 255)
   gauss_noise_std: [0.01, 0.04]
-  # probability of brightness/contrast/saturation/hue jitter
-  colour_jitter_prob: 0.4
+  # probability of brightness/contrast/saturation/hue jitter (~2 ms)
+  colour_jitter_prob: 0.2
   # brightness jitter (+-fraction)
   brightness: 0.15
   # contrast jitter (+-fraction)
@@ -134,7 +136,7 @@ effects:  # sensor effects
   saturation: 0.2
   # hue jitter (+-fraction of the hue circle)
   hue: 0.02
-  # probability of a JPEG compression round trip
-  jpeg_prob: 0.3
+  # probability of a JPEG compression round trip (~1.6 ms)
+  jpeg_prob: 0.2
   # JPEG quality range
   jpeg_quality: [50, 95]

@@ -1,4 +1,4 @@
-"""Post-processing: depth-based haze (numpy/OpenCV) and albumentations sensor effects."""
+"""Post-processing: depth-based haze (numpy/OpenCV) and the sensor effects (albumentations + a grain bank)."""
 
 from __future__ import annotations
 
@@ -20,17 +20,34 @@ def apply_haze(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, beta: float
         air: (3,) float32 air-light colour (0-255).
     """
     idx = np.flatnonzero(mask)
+    haze_pixels(rgb, idx, depth.reshape(-1)[idx], beta, air)
+
+
+def haze_pixels(
+    rgb: np.ndarray,
+    idx: np.ndarray,
+    depth: np.ndarray,
+    beta: float,
+    air: np.ndarray,
+    colour: np.ndarray | None = None,
+) -> None:
+    """:func:`apply_haze` for the flat pixel indices ``idx`` whose depths (m) are ``depth``, in place.
+
+    Args:
+        colour: (K, 3) unhazed colours of those pixels; default: their current colour in ``rgb``.
+    """
     if idx.size == 0:
         return
-    t = np.exp(depth.reshape(-1)[idx] * np.float32(-beta))[:, None]
+    t = np.exp(depth.astype(np.float32, copy=False) * np.float32(-beta))[:, None]
     flat = rgb.reshape(-1, 3)
-    px = flat[idx].astype(np.float32)
+    px = (flat[idx] if colour is None else colour).astype(np.float32)
     flat[idx] = (air + (px - air) * t + np.float32(0.5)).clip(0, 255).astype(np.uint8)
 
 
-def _import_albumentations():
+def import_albumentations():
     """Import albumentations without its PyPI update check and without pulling in torch.
 
+    The one place that sets ``NO_ALBUMENTATIONS_UPDATE`` (no network request at import).
     albumentations imports ``albumentations.pytorch`` (hence torch, ~450 MB and ~1.5 s) when
     torch is importable; the scene needs none of it. When torch is not loaded yet, the import is
     made to fail for that one statement only, then torch is importable again as usual.
@@ -52,37 +69,92 @@ def _import_albumentations():
     return albumentations
 
 
-def build_effects(cfg: EffectsConfig):  # -> albumentations.Compose | None
-    """A fresh albumentations Compose of the configured sensor effects (one per Simulator)."""
-    if not cfg.enabled:
-        return None
-    A = _import_albumentations()
-
-    def odd(v: int) -> int:
-        return v if v % 2 == 1 else v + 1
-
-    transforms = [
-        A.MotionBlur(
-            blur_limit=(odd(cfg.motion_blur_px[0]), odd(cfg.motion_blur_px[1])), p=cfg.motion_blur_prob
-        ),
-        A.Defocus(radius=cfg.defocus_radius_px, alias_blur=(0.1, 0.3), p=cfg.defocus_prob),
-        A.ColorJitter(
-            brightness=cfg.brightness,
-            contrast=cfg.contrast,
-            saturation=cfg.saturation,
-            hue=cfg.hue,
-            p=cfg.colour_jitter_prob,
-        ),
-        A.ISONoise(color_shift=(0.01, 0.03), intensity=cfg.iso_noise_intensity, p=cfg.iso_noise_prob),
-        A.GaussNoise(std_range=cfg.gauss_noise_std, noise_scale_factor=0.5, p=cfg.gauss_noise_prob),
-        A.ImageCompression(compression_type="jpeg", quality_range=cfg.jpeg_quality, p=cfg.jpeg_prob),
-    ]
-    return A.Compose(transforms, seed=0)
+NOISE_BANK_SEED = 11
+NOISE_UNIT = 24.0  # one standard deviation of the stored grain (uint8 counts around 128)
 
 
-def apply_effects(compose, rgb: np.ndarray, seed: int) -> np.ndarray:
-    """Run ``compose`` on ``rgb`` re-seeded with ``seed`` (deterministic); identity for ``None``."""
-    if compose is None:
-        return rgb
-    compose.set_random_seed(int(seed))
-    return compose(image=rgb)["image"]
+class SensorEffects:
+    """The configured sensor effects, deterministic per image seed.
+
+    albumentations applies motion blur, defocus, colour jitter and ISO noise, then a Gaussian grain
+    is added from a bank precomputed once (a random window of it per image: a fresh 640x480 normal
+    draw costs ~7 ms, the window ~0.3 ms), then albumentations' JPEG round trip.
+
+    Args:
+        cfg: effect probabilities and strengths.
+    """
+
+    def __init__(self, cfg: EffectsConfig) -> None:
+        A = import_albumentations()
+
+        def odd(v: int) -> int:
+            return v if v % 2 == 1 else v + 1
+
+        self.cfg = cfg
+        self._before = A.Compose(
+            [
+                A.MotionBlur(
+                    blur_limit=(odd(cfg.motion_blur_px[0]), odd(cfg.motion_blur_px[1])),
+                    p=cfg.motion_blur_prob,
+                ),
+                A.Defocus(radius=cfg.defocus_radius_px, alias_blur=(0.1, 0.3), p=cfg.defocus_prob),
+                A.ColorJitter(
+                    brightness=cfg.brightness,
+                    contrast=cfg.contrast,
+                    saturation=cfg.saturation,
+                    hue=cfg.hue,
+                    p=cfg.colour_jitter_prob,
+                ),
+                A.ISONoise(color_shift=(0.01, 0.03), intensity=cfg.iso_noise_intensity, p=cfg.iso_noise_prob),
+            ],
+            seed=0,
+        )
+        self._after = A.Compose(
+            [A.ImageCompression(compression_type="jpeg", quality_range=cfg.jpeg_quality, p=cfg.jpeg_prob)],
+            seed=0,
+        )
+        self._grain: dict[tuple[int, int], np.ndarray] = {}
+
+    def _bank(self, h: int, w: int) -> np.ndarray:
+        """(h + 64, w + 64, 3) uint8 grain, 2-pixel correlated, mean 128, std ``NOISE_UNIT`` (per size)."""
+        bank = self._grain.get((h, w))
+        if bank is None:
+            import cv2
+
+            rng = np.random.default_rng(NOISE_BANK_SEED)
+            hh, ww = (h + 64) // 2 + 1, (w + 64) // 2 + 1
+            half = rng.normal(0.0, 1.0, (hh, ww, 3)).astype(np.float32)
+            full = cv2.resize(half, (2 * ww, 2 * hh), interpolation=cv2.INTER_LINEAR)[: h + 64, : w + 64]
+            full *= np.float32(NOISE_UNIT / max(float(full.std()), 1e-6))
+            bank = np.clip(full + 128.0, 0, 255).astype(np.uint8)
+            self._grain[(h, w)] = bank
+        return bank
+
+    def __call__(self, rgb: np.ndarray, seed: int) -> np.ndarray:
+        """Apply the effects to an (H, W, 3) uint8 RGB image; same ``seed`` → same bytes."""
+        seed = int(seed)
+        self._before.set_random_seed(seed)
+        out = self._before(image=rgb)["image"]
+        cfg = self.cfg
+        rng = np.random.default_rng([seed, 1])
+        if rng.random() < cfg.gauss_noise_prob:
+            import cv2
+
+            h, w = out.shape[:2]
+            bank = self._bank(h, w)
+            oy, ox = (int(v) for v in rng.integers(0, 65, 2))
+            k = float(rng.uniform(*cfg.gauss_noise_std)) * 255.0 / NOISE_UNIT
+            grain = bank[oy : oy + h, ox : ox + w]
+            out = cv2.addWeighted(np.ascontiguousarray(out), 1.0, grain, k, -128.0 * k)
+        self._after.set_random_seed(seed)
+        return self._after(image=out)["image"]
+
+
+def build_effects(cfg: EffectsConfig) -> SensorEffects | None:
+    """The sensor effects of ``cfg`` (one per Simulator), ``None`` when disabled."""
+    return SensorEffects(cfg) if cfg.enabled else None
+
+
+def apply_effects(effects: SensorEffects | None, rgb: np.ndarray, seed: int) -> np.ndarray:
+    """Run ``effects`` on ``rgb`` with ``seed`` (deterministic); identity for ``None``."""
+    return rgb if effects is None else effects(rgb, seed)

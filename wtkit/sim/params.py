@@ -8,13 +8,14 @@ World frame: z up, metres, main turbine's tower base at the origin, sea level / 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from wtkit.sim.camera import CameraParams
+from wtkit.sim.camera import CameraParams, sphere_in_view
 from wtkit.sim.config import REFERENCE_NAMES, CameraConfig, SceneConfig, TurbineConfig
 from wtkit.sim.turbine import REFERENCES, blended_chord_table
 
@@ -120,8 +121,8 @@ class SceneParams:
         return (self.turbine, *self.distractors)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict of floats, ints, strings, bools and lists."""
-        return _plain(dataclasses.asdict(self))
+        """Plain dict of floats, ints, strings, bools and lists (fields in declaration order)."""
+        return _plain(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SceneParams:
@@ -145,7 +146,19 @@ class SceneParams:
         )
 
 
+@functools.cache
+def _field_names(tp: type) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(tp))
+
+
 def _plain(obj: Any) -> Any:
+    t = type(obj)
+    if t is float or t is int or t is str or t is bool or obj is None:
+        return obj
+    if t is tuple or t is list:
+        return [_plain(v) for v in obj]
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {k: _plain(getattr(obj, k)) for k in _field_names(t)}
     if isinstance(obj, dict):
         return {k: _plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple, np.ndarray)):
@@ -157,6 +170,13 @@ def _plain(obj: Any) -> Any:
     if isinstance(obj, (float, np.floating)):
         return float(obj)
     return obj
+
+
+@functools.cache
+def _chord_table(name: str, other: str | None, weight: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """:func:`blended_chord_table` as tuples of floats (a small, finite set: cached)."""
+    s_grid, chord = blended_chord_table(name, other, weight)
+    return tuple(float(v) for v in s_grid), tuple(float(v) for v in chord)
 
 
 def _u(rng: np.random.Generator, r: tuple[float, float]) -> float:
@@ -191,7 +211,7 @@ def sample_turbine(
     if rng.random() < cfg.blend_prob:  # blend weights are quantised: the blade meshes form a small library
         blend_name = [n for n in REFERENCE_NAMES if n != ref.name][int(rng.integers(2))]
         blend_w = float(rng.choice(BLEND_WEIGHTS))
-    s_grid, chord = blended_chord_table(ref.name, blend_name, blend_w)
+    s_grid, chord = _chord_table(ref.name, blend_name, blend_w)
     scale = _u(rng, cfg.scale)
     hh = _u(rng, cfg.hub_height_factor)
     feather = rng.random() < cfg.feather_prob
@@ -205,7 +225,7 @@ def sample_turbine(
         + rng.uniform(-cfg.colour_jitter, cfg.colour_jitter, 3)
         + rng.uniform(-cfg.colour_jitter, cfg.colour_jitter)
     )
-    colour = tuple(float(np.clip(c * j, 0.0, 1.0)) for c, j in zip(base_col, jit, strict=True))
+    colour = tuple(max(0.0, min(1.0, float(c * j))) for c, j in zip(base_col, jit, strict=True))
     tp = _u(rng, cfg.offshore_tp_height_m) if offshore else 0.0
     if yaw_deg is None:
         yaw_deg = float(rng.uniform(0.0, 360.0))
@@ -221,8 +241,8 @@ def sample_turbine(
         tower_top_radius_m=ref.tower_top_radius_m * scale,
         overhang_m=ref.overhang_m * scale,
         nacelle_lwh_m=tuple(v * scale for v in ref.nacelle_lwh_m),
-        chord_s=tuple(float(v) for v in s_grid),
-        chord=tuple(float(v) for v in chord),
+        chord_s=s_grid,
+        chord=chord,
         twist_deg=ref.twist_deg,
         prebend_m=ref.prebend_m * scale,
         yaw_deg=float(yaw_deg % 360.0),
@@ -419,6 +439,10 @@ def sample_scene(rng: np.random.Generator, cfg: SceneConfig, width: int, height:
     )
     if far_needed > cam.far:
         cam = dataclasses.replace(cam, far=float(far_needed * 1.1))
+    effects_seed = int(rng.integers(0, 2**31 - 1))
+    # drawn last, so that all other parameters are those of the same index without it
+    if rng.random() < cfg.camera.background_prob:
+        cam = look_away(rng, cam, (main, *distractors))
     return SceneParams(
         turbine=main,
         distractors=tuple(distractors),
@@ -427,5 +451,47 @@ def sample_scene(rng: np.random.Generator, cfg: SceneConfig, width: int, height:
         sky=sky,
         ground=ground,
         haze=haze,
-        effects_seed=int(rng.integers(0, 2**31 - 1)),
+        effects_seed=effects_seed,
     )
+
+
+def turbine_sphere(t: TurbineParams) -> tuple[np.ndarray, float]:
+    """``(centre, radius)`` (m) of a sphere enclosing the whole turbine, with a 20 m margin."""
+    centre = np.asarray(t.base_xyz, dtype=np.float64) + [0.0, 0.0, 0.5 * t.hub_height_m]
+    return centre, 0.5 * t.hub_height_m + t.rotor_radius_m + t.overhang_m + 20.0
+
+
+def look_away(
+    rng: np.random.Generator, cam: CameraParams, turbines: tuple[TurbineParams, ...], tries: int = 12
+) -> CameraParams:
+    """The camera turned so that no turbine is in view (a background image).
+
+    A camera inside a turbine's bounding sphere first backs out of it (radially, to 1.1 radii).
+    Headings are drawn around the direction opposite to the original view, pitches from slightly
+    down (ground or sea with the horizon) to up (sky); the first one whose frustum misses every
+    turbine's bounding sphere is used. When none does (a camera inside a dense farm), the camera
+    looks steeply up.
+    """
+    eye = np.asarray(cam.position, dtype=np.float64)
+    fwd = np.asarray(cam.target, dtype=np.float64) - eye
+    heading = math.atan2(fwd[1], fwd[0])
+    spheres = [turbine_sphere(t) for t in turbines]
+    for centre, radius in spheres:
+        away = eye - centre
+        dist = float(np.linalg.norm(away))
+        if dist < 1.1 * radius:
+            away = away / dist if dist > 1e-6 else np.array([1.0, 0.0, 0.0])
+            eye = centre + 1.1 * radius * away
+            eye[2] = max(eye[2], 2.0)
+    roll = float(rng.uniform(-3.0, 3.0))
+    for k in range(tries + 1):
+        if k < tries:
+            yaw = heading + math.pi + math.radians(float(rng.uniform(-90.0, 90.0)))
+            pitch = math.radians(float(rng.uniform(-12.0, 25.0)))
+        else:
+            yaw, pitch = heading + math.pi, math.radians(80.0)
+        d = np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
+        view = look_at_camera(eye, eye + 100.0 * d, roll, cam.fov_deg, cam.width, cam.height, cam.near, cam.far)
+        if not any(sphere_in_view(view, c, r) for c, r in spheres):
+            break
+    return view

@@ -25,7 +25,8 @@ def shadow_mask(
 
     Args:
         cam: camera.
-        parts: ``(world_vertices (N, 3), convex pieces)`` per part.
+        parts: ``(world_vertices (N, 3), convex pieces)`` per part or turbine; each piece is a
+            contiguous vertex-index range (consecutive mesh rings).
         sun_dir: unit vector towards the sun (z > 0).
         scale: subsampling factor of the mask relative to the camera image.
     """
@@ -36,20 +37,32 @@ def shadow_mask(
     mask = np.zeros((h, w), np.uint8)
     drawn = False
     shift = 4
+    sun = np.array([lx, ly, lz])
     for verts, pieces in parts:
-        k = verts[:, 2:3] / lz
-        ground = verts - k * np.array([lx, ly, lz])
+        if not len(pieces):
+            continue
+        ground = verts - (verts[:, 2:3] / lz) * sun
         uv, depth = cam.project(ground)
         uv = (uv / scale - 0.5).astype(np.float32)  # canvas point k = centre of low-res pixel k
-        for idx in pieces:
-            if depth[idx].min() <= cam.near:
-                continue
-            hull = cv2.convexHull(uv[idx])[:, 0, :]
-            lo, hi = hull.min(axis=0), hull.max(axis=0)
-            if hi[0] < -1 or hi[1] < -1 or lo[0] > w or lo[1] > h:
-                continue
-            if max(hi[0] - lo[0], hi[1] - lo[1]) > 8 * max(w, h):  # grazing: far beyond the frame
-                continue
+        # per piece: closest depth and bounding box, to drop pieces behind, outside or grazing
+        bounds = np.array([(int(idx[0]), int(idx[-1]) + 1) for idx in pieces], np.int64).reshape(-1)
+        pad_d = np.append(depth, np.inf)
+        pad_uv = np.vstack([uv, np.zeros((1, 2), np.float32)])
+        near_d = np.minimum.reduceat(pad_d, bounds)[::2]
+        lo = np.minimum.reduceat(pad_uv, bounds)[::2]
+        hi = np.maximum.reduceat(pad_uv, bounds)[::2]
+        ext = (hi - lo).max(axis=1)
+        keep = (
+            (near_d > cam.near)
+            & (hi[:, 0] >= -1)
+            & (hi[:, 1] >= -1)
+            & (lo[:, 0] <= w)
+            & (lo[:, 1] <= h)
+            & (ext <= 8 * max(w, h))  # grazing sun: a shadow far beyond the frame
+        )
+        for k in np.flatnonzero(keep):
+            a, b = bounds[2 * k], bounds[2 * k + 1]
+            hull = cv2.convexHull(uv[a:b])[:, 0, :]
             cv2.fillConvexPoly(mask, np.round(hull * (1 << shift)).astype(np.int32), 1, cv2.LINE_8, shift)
             drawn = True
     return mask if drawn else None

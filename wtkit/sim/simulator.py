@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import functools
 import logging
+import os
+import sys
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import cv2
@@ -11,12 +17,12 @@ import numpy as np
 
 from wtkit.errors import ConfigError
 from wtkit.sim.background import BackgroundBank, background, ground_depth
-from wtkit.sim.camera import CameraParams
+from wtkit.sim.camera import CameraParams, sphere_in_view
 from wtkit.sim.config import SceneConfig
-from wtkit.sim.effects import apply_effects, apply_haze, build_effects
+from wtkit.sim.effects import apply_effects, build_effects, haze_pixels
 from wtkit.sim.params import SceneParams, hub_position
 from wtkit.sim.shadows import shadow_factor, shadow_mask
-from wtkit.sim.silhouette import part_polygons, rasterise
+from wtkit.sim.silhouette import hulls, rasterise_groups
 from wtkit.sim.world import (
     PART_BLADE0,
     PART_HUB,
@@ -29,13 +35,46 @@ from wtkit.sim.world import (
     create_part,
     rotor_frame,
     turbine_parts,
+    unit_shape,
 )
 
 log = logging.getLogger(__name__)
 
 
+@contextlib.contextmanager
+def _quiet_c_output() -> Iterator[None]:
+    """Send what C code writes to file descriptors 1 and 2 to /dev/null for the block.
+
+    pybullet's module initialisation prints ``pybullet build time: ...``; library code prints
+    nothing. Python-level output is flushed before and is not affected afterwards.
+    """
+    saved: list[tuple[int, int]] = []
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+    except (OSError, ValueError, AttributeError):
+        yield
+        return
+    try:
+        for fd in (1, 2):
+            with contextlib.suppress(OSError):
+                saved.append((fd, os.dup(fd)))
+                os.dup2(devnull, fd)
+        yield
+    finally:
+        with contextlib.suppress(OSError, AttributeError):
+            import ctypes
+
+            ctypes.CDLL(None).fflush(None)  # C stdio buffers still holding the banner
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(devnull)
+
+
 def _pybullet():
-    """pybullet, imported on first use (its import prints a banner and loads a large module)."""
+    """pybullet, imported on first use (it loads a large module)."""
     import pybullet
 
     return pybullet
@@ -87,7 +126,8 @@ class Frame:
 
     Attributes:
         rgb: (H, W, 3) uint8 RGB.
-        depth: (H, W) float32 planar z-depth (m); ground/sea included, ``inf`` where sky.
+        depth: (H, W) float32 planar z-depth (m); ground/sea included, ``inf`` where sky. Computed
+            on first access (labels and images do not need it).
         seg: (H, W) int32 part id, -1 = sky/ground/sea/unlabelled.
         objects: labelled objects (those with at least one silhouette pixel in the frame).
         camera: the camera used.
@@ -95,11 +135,17 @@ class Frame:
     """
 
     rgb: np.ndarray
-    depth: np.ndarray
+    _depth: np.ndarray | Callable[[], np.ndarray] = dataclasses.field(repr=False)
     seg: np.ndarray
     objects: list[SceneObject]
     camera: CameraParams
     timings: dict[str, float]
+
+    @property
+    def depth(self) -> np.ndarray:
+        if callable(self._depth):
+            self._depth = self._depth()
+        return self._depth
 
 
 class Simulator:
@@ -117,17 +163,18 @@ class Simulator:
             raise ConfigError(f"image size: {width}x{height} (expected positive width and height in pixels)")
         self.cfg = cfg
         self.width, self.height = int(width), int(height)
-        p = _pybullet()
-        self._p = p
-        self.client: int = p.connect(p.DIRECT)
+        with _quiet_c_output():  # pybullet prints "pybullet build time: ..." when imported
+            p = _pybullet()
+            self._p = p
+            self.client: int = p.connect(p.DIRECT)
         self._closed = False
         self.bank = BackgroundBank.build(cfg.sky.bank_seed, cfg.sky.bank_size)
         self._effects = build_effects(cfg.effects)
         self.turbines: list[TurbineInfo] = []
         self.params: SceneParams | None = None
         self._lut = np.full(256, -1, np.int32)
-        # part id -> (world vertices (N, 3), silhouette pieces, coarse pieces)
-        self._part_vertices: dict[int, tuple[np.ndarray, tuple, tuple]] = {}
+        self._parts: list[list[tuple[str, object]]] = []  # per turbine: (name, PartSpec)
+        self._geometry: list[_TurbineGeometry | None] = []
 
     # -- lifecycle -------------------------------------------------------------------------
     def close(self) -> None:
@@ -162,7 +209,7 @@ class Simulator:
         p.setGravity(0, 0, -9.81, physicsClientId=cid)
         self.params = params
         self.turbines = []
-        self._part_vertices = {}
+        self._parts, self._geometry = [], []
         body_to_part: dict[int, int] = {}
         cam = params.camera
         for ti, t in enumerate(params.turbines):
@@ -177,11 +224,8 @@ class Simulator:
                 pid = ti * PARTS_PER_TURBINE + _LOCAL_PART[part.name]
                 body_ids[part.name], part_ids[part.name] = uid, pid
                 body_to_part[uid] = pid
-                self._part_vertices[pid] = (
-                    part.world_vertices(),
-                    part.shape.pieces,
-                    part.shape.coarse_pieces,
-                )
+            self._parts.append([(q.name, q) for q in parts])
+            self._geometry.append(None)
             axis, _, _ = rotor_frame(t)
             by_name = {q.name: q for q in parts}
             self.turbines.append(
@@ -265,8 +309,8 @@ class Simulator:
         seg = self._part_ids(seg_raw)
         body = seg_raw >= 0
         near, far = np.float32(camera.near), np.float32(camera.far)
-        depth = ground_depth(camera)
-        depth[body] = far * near / (far - (far - near) * zbuf[body])
+        body_idx = np.flatnonzero(body)
+        body_depth = far * near / (far - (far - near) * zbuf.reshape(-1)[body_idx])
         bg, air = background(
             self.bank,
             camera,
@@ -278,8 +322,8 @@ class Simulator:
             self._ground_shadow(camera),
         )
         rgb = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if bg.shape[:2] != (h, w) else bg
-        cv2.copyTo(cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB), body.view(np.uint8), rgb)
-        apply_haze(rgb, depth, body, params.haze.beta_per_m, air)
+        # the bodies' pixels, hazed, over the background (flat indices: bodies cover a small area)
+        haze_pixels(rgb, body_idx, body_depth, params.haze.beta_per_m, air, rgba.reshape(-1, 4)[body_idx, :3])
         t2 = time.perf_counter()
         objects = self._objects(camera)
         t3 = time.perf_counter()
@@ -295,7 +339,16 @@ class Simulator:
             "effects": t4 - t3,
             "total": t4 - t0,
         }
+        depth = _DepthImage(camera, body_idx, body_depth)
         return Frame(np.ascontiguousarray(rgb), depth, seg, objects, camera, timings)
+
+    def _turbine_geometry(self, ti: int) -> _TurbineGeometry:
+        """World vertices and convex pieces of turbine ``ti`` (computed once per build, on first use)."""
+        geo = self._geometry[ti]
+        if geo is None:
+            geo = _TurbineGeometry.of(self._parts[ti])
+            self._geometry[ti] = geo
+        return geo
 
     def _ground_shadow(self, camera: CameraParams) -> tuple[np.ndarray, float] | None:
         """Mask (background resolution) and brightness factor of the turbines' shadows on the ground."""
@@ -305,13 +358,14 @@ class Simulator:
             return None
         parts = []
         lx, ly, lz = light.direction
-        for info in self.turbines:
+        for ti, info in enumerate(self.turbines):
             # the shadow lies between the tower base and the hub's shadow point: cull it like a turbine
             tip = info.hub_xyz - info.hub_xyz[2] / max(lz, 0.02) * np.array([lx, ly, lz])
             centre = 0.5 * (info.base_xyz + tip)
             radius = 0.5 * np.linalg.norm(tip - info.base_xyz) + 1.2 * info.rotor_radius_m
-            if self._sphere_visible(camera, centre, radius):
-                parts += [(v, c) for pid in info.part_ids.values() for v, _, c in [self._part_vertices[pid]]]
+            if sphere_in_view(camera, centre, radius):
+                geo = self._turbine_geometry(ti)
+                parts.append((geo.vertices, geo.coarse_pieces))
         mask = shadow_mask(camera, parts, light.direction, BACKGROUND_SCALE) if parts else None
         if mask is None:
             return None
@@ -333,44 +387,93 @@ class Simulator:
     def _maybe_visible(self, camera: CameraParams, info: TurbineInfo) -> bool:
         """False when the turbine's bounding sphere lies fully outside the view frustum."""
         centre = info.base_xyz + [0.0, 0.0, 0.5 * info.hub_height_m]
-        return self._sphere_visible(camera, centre, 0.5 * info.hub_height_m + info.rotor_radius_m + 20.0)
-
-    @staticmethod
-    def _sphere_visible(camera: CameraParams, centre: np.ndarray, radius: float) -> bool:
-        """False when the sphere lies fully outside the view frustum (conservative test)."""
-        rel = centre - np.asarray(camera.position)
-        r = camera.rotation()
-        x, y, z = r @ rel
-        depth = -z
-        if depth < -radius:
-            return False
-        ty = np.tan(np.radians(camera.fov_deg) / 2)
-        tx = ty * camera.width / camera.height
-        # distance from the sphere centre to each side plane of the frustum
-        for t, c in ((tx, x), (ty, y)):
-            if (abs(c) - t * depth) / np.sqrt(1 + t * t) > radius:
-                return False
-        return True
+        return sphere_in_view(camera, centre, 0.5 * info.hub_height_m + info.rotor_radius_m + 20.0)
 
     def _objects(self, camera: CameraParams) -> list[SceneObject]:
-        out: list[SceneObject] = []
+        """Amodal silhouettes of every object of every turbine in view (one scan-conversion pass)."""
+        polygons: list[np.ndarray] = []
+        groups: list[list[int]] = []
+        meta: list[tuple[str, int, int | None, tuple[int, ...]]] = []
         for ti, info in enumerate(self.turbines):
             if not self._maybe_visible(camera, info):
                 continue
-            polys = {}
+            geo = self._turbine_geometry(ti)
+            uv, depth = camera.project(geo.vertices)
+            uv = uv.astype(np.float32)
+            index: dict[str, list[int]] = {}
             for name in ("hub", "blade0", "blade1", "blade2", "tower", "tp"):
-                if name in info.part_ids:
-                    world, pieces, _ = self._part_vertices[info.part_ids[name]]
-                    polys[name] = part_polygons(camera, world, pieces)
-            groups: list[tuple[str, int | None, tuple[str, ...]]] = [
+                if name in geo.pieces:
+                    found = hulls(uv, depth, geo.pieces[name], camera.near)
+                    index[name] = list(range(len(polygons), len(polygons) + len(found)))
+                    polygons += found
+            tower = ("tower", "tp") if "tp" in info.part_ids else ("tower",)
+            for cat, blade, names in (
                 ("rotor", None, ("hub", "blade0", "blade1", "blade2")),
                 *[("blade", k, (f"blade{k}",)) for k in range(3)],
-                ("tower", None, ("tower", "tp") if "tp" in info.part_ids else ("tower",)),
-            ]
-            for cat, blade, names in groups:
-                sil = rasterise(camera, [q for n in names for q in polys[n]])
-                if sil is None or sil.px_in_frame == 0:
-                    continue
-                pids = tuple(info.part_ids[n] for n in names)
-                out.append(SceneObject(cat, ti, blade, pids, sil.box, sil.px, sil.px_in_frame))
+                ("tower", None, tower),
+            ):
+                groups.append([i for n in names for i in index[n]])
+                meta.append((cat, ti, blade, tuple(info.part_ids[n] for n in names)))
+        sils = rasterise_groups(camera, polygons, groups) if polygons else [None] * len(groups)
+        out: list[SceneObject] = []
+        for (cat, ti, blade, pids), sil in zip(meta, sils, strict=True):
+            if sil is None or sil.px_in_frame == 0:
+                continue
+            out.append(SceneObject(cat, ti, blade, pids, sil.box, sil.px, sil.px_in_frame))
         return out
+
+
+@dataclass(frozen=True)
+class _DepthImage:
+    """Deferred full-resolution depth: the ground plane's depth with the bodies' depth inserted."""
+
+    camera: CameraParams
+    body_idx: np.ndarray
+    body_depth: np.ndarray
+
+    def __call__(self) -> np.ndarray:
+        depth = ground_depth(self.camera)
+        depth.reshape(-1)[self.body_idx] = self.body_depth
+        return depth
+
+
+@dataclass(frozen=True)
+class _TurbineGeometry:
+    """One turbine's parts in world space, for silhouettes and ground shadows.
+
+    Attributes:
+        vertices: (N, 3) world vertices of all parts (m), part after part.
+        pieces: per part name, (P, 2) ``[start, stop)`` ranges of ``vertices`` whose convex hulls
+            cover the part (pieces are consecutive mesh rings, hence contiguous).
+        coarse_pieces: fewer, looser index groups of all parts (ground shadows).
+    """
+
+    vertices: np.ndarray
+    pieces: dict[str, np.ndarray]
+    coarse_pieces: tuple[np.ndarray, ...]
+
+    @classmethod
+    def of(cls, parts: list[tuple[str, object]]) -> _TurbineGeometry:
+        verts, pieces, coarse, offset = [], {}, [], 0
+        for name, part in parts:
+            v = part.world_vertices()
+            verts.append(v)
+            fine, loose = _piece_ranges(part.shape.key, part.shape.lod)
+            pieces[name] = fine + offset
+            coarse.append(loose + offset)
+            offset += len(v)
+        loose_all = np.concatenate(coarse)
+        return cls(np.concatenate(verts), pieces, tuple(np.arange(a, b) for a, b in loose_all.tolist()))
+
+
+@functools.cache
+def _piece_ranges(key: tuple, lod: int) -> tuple[np.ndarray, np.ndarray]:
+    """``[start, stop)`` vertex ranges (P, 2) of a unit shape's fine and coarse convex pieces."""
+    shape = unit_shape(key, lod)
+
+    def ranges(pieces: tuple[np.ndarray, ...]) -> np.ndarray:
+        out = np.array([(int(idx[0]), int(idx[-1]) + 1) for idx in pieces], np.int64).reshape(-1, 2)
+        out.setflags(write=False)
+        return out
+
+    return ranges(shape.pieces), ranges(shape.coarse_pieces)
