@@ -1,7 +1,7 @@
 """Speed of ``wtkit/TurbineInspection-v0``: env steps/s with oracle and yolo perception, and where the time goes.
 
 Writes ``benchmarks/results/env.json``. Each perception runs in a fresh process with ``--threads``
-torch threads (default 2, the 2-core target machine), random actions from a seeded generator,
+torch threads (default 1, the fastest on a shared 2-core machine), random actions from a seeded generator,
 ``--steps`` steps after one warm-up episode. Time shares: physics (the drone's controller and
 pybullet stepping), rendering (the bare pybullet render for oracle; render + sky, haze and
 sensor effects for yolo), detector (YOLOv5 forward + NMS) and edge detection (blur, Canny,
@@ -11,7 +11,7 @@ Targets on 2 cores: >= 100 steps/s oracle, >= 15 steps/s yolo (yolov5s at 320).
 ``--train-run DIR`` adds the wall time of a finished ``wtkit train-policy`` run (its summary.json).
 ``os.getloadavg()`` is recorded beside the numbers: the machine may be shared.
 
-Usage: ``python benchmarks/bench_env.py [--steps 600] [--weights W] [--train-run runs/policy/exp]``
+Usage: ``python benchmarks/bench_env.py [--steps 600] [--yolo-steps 150] [--weights W] [--train-run DIR]``
 """
 
 from __future__ import annotations
@@ -112,8 +112,9 @@ def phase(perception: str, steps: int, threads: int, weights: str | None) -> dic
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=600)
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--steps", type=int, default=600, help="oracle steps")
+    ap.add_argument("--yolo-steps", type=int, default=150, help="yolo steps")
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (1: see EnvConfig.detector_threads)")
     ap.add_argument(
         "--weights", default=None, help="detector checkpoint for yolo (default: shipped/interim if present)"
     )
@@ -135,7 +136,7 @@ def main() -> None:
             "--phase",
             perception,
             "--steps",
-            str(args.steps),
+            str(args.steps if perception == "oracle" else args.yolo_steps),
             "--threads",
             str(args.threads),
         ]

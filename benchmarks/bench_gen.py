@@ -167,7 +167,9 @@ def main() -> None:
             "gen1_over_raw": r["gen1"]["images_per_s"] / r["raw"]["images_per_s"],
             "gen2_over_gen1": r["gen2"]["images_per_s"] / r["gen1"]["images_per_s"],
             "cpu_gen1_over_raw": r["raw"]["cpu_ms_per_image"] / r["gen1"]["render_cpu_ms_per_image"],
-            "cpu_gen2_over_gen1": 2 * r["gen1"]["render_cpu_ms_per_image"] / r["gen2"]["render_cpu_ms_per_image"],
+            "cpu_gen2_over_gen1": (
+                2 * r["gen1"]["render_cpu_ms_per_image"] / r["gen2"]["render_cpu_ms_per_image"]
+            ),
         }
         r["loadavg"] = [round(v, 2) for v in os.getloadavg()]
         rounds.append(r)
@@ -217,7 +219,8 @@ def main() -> None:
             "peak_rss_per_worker_mb": {"max": 600, "met": peak < 600},
         },
         "per_round": [
-            {"ratios": {k: round(v, 3) for k, v in r["ratios"].items()}, "loadavg": r["loadavg"]} for r in rounds
+            {"ratios": {k: round(v, 3) for k, v in r["ratios"].items()}, "loadavg": r["loadavg"]}
+            for r in rounds
         ],
         "loadavg_before": [round(v, 2) for v in load_before],
         "loadavg_after": [round(v, 2) for v in load_after],

@@ -91,7 +91,7 @@ def main() -> None:
         "outside_render_and_build_ms": round(extra, 2),
         "raw_over_render_ratio": round(raw / total, 3),
         "cpu": {
-            "note": "CPU ms per image of this process (load-independent): render() vs build + bare getCameraImage",
+            "note": "CPU ms per image (load-independent): render() vs build + bare getCameraImage",
             "render_ms": round(float(np.mean(cpu_render)), 2),
             "build_and_get_camera_image_ms": round(float(np.mean(cpu_raw)), 2),
             "outside_ms": round(float(np.mean(cpu_render) - np.mean(cpu_raw)), 2),

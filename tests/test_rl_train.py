@@ -56,7 +56,8 @@ def test_training_writes_a_loadable_run(run):
     # model.zip is the best validated policy; the last one is kept beside it
     assert (d / "best_model.zip").read_bytes() == result.model_path.read_bytes()
     assert (d / "last_model.zip").is_file()
-    assert np.load(d / "validation" / "evaluations.npz")["timesteps"].tolist() == [250, 500]
+    rows = (d / "validation.csv").read_text().splitlines()
+    assert rows[0].startswith("timesteps,success_rate") and [r.split(",")[0] for r in rows[1:]] == ["250", "500"]
     assert sorted(p.name for p in (d / "checkpoints").glob("rl_model_*_steps.zip")) == [
         "rl_model_250_steps.zip",
         "rl_model_500_steps.zip",
@@ -71,7 +72,7 @@ def test_resume_continues_from_the_checkpoint(run):
     from wtkit.rl.train import train_policy
 
     cfg, result, _ = run
-    more = train_policy(replace(cfg, steps=750, resume=True, plots=False))
+    more = train_policy(replace(cfg, steps=750, resume=True, plots=False, eval_every=0))
     assert 750 <= more.timesteps < 754 and more.run_dir == result.run_dir  # DQN collects train_freq steps at a time
 
 
@@ -118,6 +119,17 @@ def test_baselines_decide_from_the_observation():
     o, _ = env.reset(seed=0)
     o2, *_ = env.step(0)
     assert not o.any() and not o2.any() and o.shape == (4,)
+
+
+def test_eval_policy_cli_writes_the_table_json(run, tmp_path):
+    _, result, _ = run
+    out = tmp_path / "eval.json"
+    r = CliRunner().invoke(app, ["eval", "--policy", str(result.model_path), "--episodes", "1", "--json-out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "scripted" in r.output and "success" in r.output
+    data = json.loads(out.read_text())
+    assert [s["name"] for s in data["stats"]] == ["dqn", "scripted", "random"]
+    assert data["perception"] == "oracle" and len(data["episodes"]["dqn"]) == 1
 
 
 def test_cli_errors_are_one_line(tmp_path):

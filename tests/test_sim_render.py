@@ -92,7 +92,8 @@ def test_frontal_view_labels_agree_with_the_mask(sim, cfg):
     # unoccluded blades: silhouette area matches the rendered mask
     for k in range(3):
         o = objs[("blade", k)]
-        assert abs(modal_box(frame.seg, o.part_ids)[4] - o.amodal_px_in_frame) <= 0.1 * o.amodal_px_in_frame + 3
+        visible = modal_box(frame.seg, o.part_ids)[4]
+        assert abs(visible - o.amodal_px_in_frame) <= 0.1 * o.amodal_px_in_frame + 3
 
 
 def test_unoccluded_untruncated_rotor_has_visibility_near_one():

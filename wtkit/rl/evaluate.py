@@ -78,10 +78,12 @@ def run_episodes(
     episodes: int,
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
+    seed_base: int = EVAL_SEED_BASE,
 ) -> list[EpisodeResult]:
-    """Run ``episodes`` episodes of ``policy`` on ``env`` from the held-out seed stream ``EVAL_SEED_BASE + seed``."""
+    """Run ``episodes`` episodes of ``policy`` on ``env`` from the seed stream ``seed_base + seed``
+    (by default the held-out evaluation streams)."""
     results = []
-    obs, info = env.reset(seed=EVAL_SEED_BASE + seed)
+    obs, info = env.reset(seed=seed_base + seed)
     for k in range(episodes):
         if k > 0:
             obs, info = env.reset()

@@ -9,10 +9,11 @@
    rotor (``perception="oracle"``, confidence 1);
 4. the depth image of the lower-resolution depth camera is bilinearly upsampled to the RGB size,
    cropped to the box, and its closest point is the distance to the rotor in metres;
-5. the leading edge: the near depth layer (pixels within ``layer_margin_m`` of that closest
-   point) is blurred, Canny edges are found on it and ``cv2.HoughLinesP`` fits segments; a
-   segment is kept when the depth layer changes across it (a silhouette edge of the rotor, not
-   texture) and it is not within 10 degrees of vertical (the tower); the longest one is returned.
+5. the leading edge: the near depth layer (pixels closer than the closest point plus
+   max(``layer_margin_m``, ``layer_margin_frac`` x closest)) is blurred, Canny edges are found
+   on it and ``cv2.HoughLinesP`` fits segments; a segment is kept when the depth layer changes
+   across it (a silhouette edge of the near structure, not texture), optionally when it is not
+   near-vertical (``reject_vertical_deg``, the authors' tower filter); the longest is returned.
    A blade's leading edge is its straight silhouette edge (the trailing edge bends with the
    chord), so the longest straight silhouette segment lies on a leading edge. The edge is only
    sought within ``max_distance_m`` of the rotor (farther, it carries no reward).

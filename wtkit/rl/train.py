@@ -78,9 +78,10 @@ class TrainConfig:
     """SB3 default (64, 64); the observation is 32 numbers, a wider MLP is still tiny."""
     checkpoint_every: int = 2_500
     eval_every: int = 1_000
-    """Validate the greedy policy every N steps (0: never); model.zip is the best validated policy."""
-    eval_episodes: int = 10
-    """Validation episodes per check (from their own seed stream)."""
+    """Validate the greedy policy every N steps (0: never); model.zip is the best validated policy
+    (the highest validation success rate, ties broken by mean return)."""
+    eval_episodes: int = 20
+    """Validation episodes per check (their own seed stream); the best success rate is kept."""
     trajectory_every: int = 100
     """Record the path of every N-th episode (paper Fig. 7)."""
     torch_threads: int = 1
@@ -172,40 +173,55 @@ def _env_factory(rank: int, cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Ca
 
 
 def _validation_callback(cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Any:
-    """SB3 EvalCallback on validation episodes; keeps ``best_model.zip`` (highest mean return)."""
-    from stable_baselines3.common.callbacks import EvalCallback
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv
+    """Every ``eval_every`` steps: the greedy policy on the same ``eval_episodes`` validation episodes.
 
-    def make() -> Any:
-        import gymnasium
+    Rows go to ``validation.csv`` (timesteps, success_rate, mean_return, mean_length) and to the
+    logger (``eval/*``); ``best_model.zip`` keeps the policy with the highest success rate (ties:
+    the higher mean return).
+    """
+    import gymnasium
+    import numpy as np
+    from stable_baselines3.common.callbacks import BaseCallback
 
-        import wtkit.rl  # noqa: F401
-        from wtkit.rl.baselines import ConstantObservation
+    import wtkit.rl  # noqa: F401
+    from wtkit.fsio import atomic_write_text
+    from wtkit.rl.evaluate import run_episodes, summarise
 
-        env = Monitor(
-            gymnasium.make("wtkit/TurbineInspection-v0", perception=cfg.perception, weights=cfg.weights, config=env_cfg)
-        )
-        return ConstantObservation(env) if cfg.constant_obs else env
+    env = gymnasium.make("wtkit/TurbineInspection-v0", perception=cfg.perception, weights=cfg.weights, config=env_cfg)
 
-    venv = DummyVecEnv([make])
-    venv.seed(VALIDATION_SEED_BASE + cfg.seed)
+    class _Validation(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.best: tuple[float, float] | None = None
+            self.rows = ["timesteps,success_rate,mean_return,mean_length"]
 
-    class _Validation(EvalCallback):
+        def _policy(self, obs: np.ndarray) -> int:
+            x = np.zeros_like(obs) if cfg.constant_obs else obs
+            return int(self.model.predict(x, deterministic=True)[0])
+
         def _on_step(self) -> bool:
-            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
-                self.eval_env.seed(VALIDATION_SEED_BASE + cfg.seed)  # the same episodes every time
-            return super()._on_step()
+            if self.n_calls % max(1, cfg.eval_every // cfg.n_envs):
+                return True
+            stats = summarise(
+                "val", run_episodes(env, self._policy, cfg.eval_episodes, cfg.seed, seed_base=VALIDATION_SEED_BASE)
+            )
+            self.logger.record("eval/success_rate", stats.success_rate)
+            self.logger.record("eval/mean_reward", stats.mean_return)
+            self.logger.record("eval/mean_ep_length", stats.mean_length)
+            self.rows.append(
+                f"{self.num_timesteps},{stats.success_rate:.4f},{stats.mean_return:.4f},{stats.mean_length:.2f}"
+            )
+            atomic_write_text(run_dir / "validation.csv", "\n".join(self.rows) + "\n")
+            score = (stats.success_rate, stats.mean_return)
+            if self.best is None or score > self.best:
+                self.best = score
+                self.model.save(run_dir / "best_model.zip")
+            return True
 
-    return _Validation(
-        venv,
-        n_eval_episodes=cfg.eval_episodes,
-        eval_freq=max(1, cfg.eval_every // cfg.n_envs),
-        log_path=str(run_dir / "validation"),
-        best_model_save_path=str(run_dir),
-        deterministic=True,
-        verbose=0,
-    )
+        def _on_training_end(self) -> None:
+            env.close()
+
+    return _Validation()
 
 
 def _progress_callback(progress: Callable[[int, int, float], None], total: int) -> Any:

@@ -214,9 +214,8 @@ def sky_image(
     pano = bank.skies[sky.kind][sky.index % len(bank.skies[sky.kind])]
     row = (np.float32(1.0) - np.maximum(el, np.float32(0.0)) / np.float32(90.0)) * np.float32(SKY_H - 1)
     # azimuth in [-180, 180] minus a rotation in [0, 360): +720 keeps the column positive
-    col = (np.arctan2(dy, dx) * np.float32(180 / math.pi) + np.float32(720.0 - sky.rotation_deg)) * np.float32(
-        SKY_W / 360.0
-    )
+    azimuth = np.arctan2(dy, dx) * np.float32(180 / math.pi)
+    col = (azimuth + np.float32(720.0 - sky.rotation_deg)) * np.float32(SKY_W / 360.0)
     return cv2.remap(pano, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP), el, col
 
 
@@ -326,6 +325,12 @@ def background(
     patch = cv2.remap(
         bank.sea[(ground.index + 1) % len(bank.sea)], lx, ly, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP
     )
+    # every factor below is a per-pixel scalar times a constant colour: combine the scalars in 2-D
+    # and touch the 3-channel image only once
+    trans = np.exp(-np.float32(haze.beta_per_m) * dist)  # haze transmittance
+    keep = trans if shadow is None else trans * (
+        np.float32(1.0) - np.float32(1.0 - shadow[1]) * shadow[0][sl]
+    )
     if ground.offshore:
         m = np.float32(SEA_M_PER_PX)
         tex = bank.sea[ground.index % len(bank.sea)]
@@ -340,27 +345,25 @@ def background(
         grazing = -dz / np.sqrt(n2)
         fresnel = (1.0 - grazing) ** 5
         base = bank.sea_colour[ground.index % len(bank.sea_colour)] * tint
-        refl = np.float32(0.15) + np.float32(0.85) * fresnel
-        col_g = base * (np.float32(1.0) + np.float32(0.12) * patch)[..., None]
-        col_g = col_g + (air * np.float32(0.9) - col_g) * refl[..., None]
-        col_g *= (np.float32(1.0) + np.float32(0.25) * wave * fade)[..., None]
+        refl = np.float32(0.15) + np.float32(0.85) * fresnel  # reflected horizon (air * 0.9)
+        k = (np.float32(1.0) + np.float32(0.25) * wave * fade) * keep
+        lit = (np.float32(1.0) + np.float32(0.12) * patch) * (np.float32(1.0) - refl) * k
+        weights = np.stack([lit, refl * k, np.float32(1.0) - trans], axis=-1)
+        colours = np.stack([base, air * np.float32(0.9), air]).astype(np.float32)
+        col_g = weights @ colours
     else:
         m = np.float32(LAND_M_PER_PX)
         i = ground.index % len(bank.land)
         mx, my = _wrap(gx / m, GROUND_N), _wrap(gy / m, GROUND_N)
-        sharp = cv2.remap(bank.land[i], mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP).astype(
-            np.float32
-        )
-        soft = cv2.remap(bank.land_blur[i], mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        fx, fy = cv2.convertMaps(mx, my, cv2.CV_16SC2)  # fixed-point once for both lookups
+        sharp = cv2.remap(bank.land[i], fx, fy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        soft = cv2.remap(bank.land_blur[i], fx, fy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
         fade = np.clip(np.float32(1.5) * m / np.maximum(footprint, np.float32(1e-6)), 0.0, 1.0)
-        col_g = (soft + (sharp - soft) * fade[..., None]) * tint
-        col_g *= (np.float32(1.0) + np.float32(0.18) * patch)[..., None]
-    if shadow is not None:
-        col_g *= (np.float32(1.0) - np.float32(1.0 - shadow[1]) * shadow[0][sl])[..., None]
-    trans = np.exp(-np.float32(haze.beta_per_m) * dist)[..., None]
-    col_g = air + (col_g - air) * trans
-    region = out[sl]
-    np.copyto(region, np.clip(col_g, 0, 255).astype(np.uint8), where=below[..., None])
+        mix = cv2.blendLinear(sharp, soft, fade, np.float32(1.0) - fade)  # sharp texture up close
+        k = (np.float32(1.0) + np.float32(0.18) * patch) * keep
+        col_g = mix.astype(np.float32) * (k[..., None] * tint) + (np.float32(1.0) - trans)[..., None] * air
+    region = out[sl]  # whole rows: contiguous, written in place
+    cv2.copyTo(cv2.convertScaleAbs(col_g), below.view(np.uint8), region)  # col_g >= 0: saturating cast
     return out, air
 
 

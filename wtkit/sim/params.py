@@ -491,7 +491,9 @@ def look_away(
         else:
             yaw, pitch = heading + math.pi, math.radians(80.0)
         d = np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
-        view = look_at_camera(eye, eye + 100.0 * d, roll, cam.fov_deg, cam.width, cam.height, cam.near, cam.far)
+        view = look_at_camera(
+            eye, eye + 100.0 * d, roll, cam.fov_deg, cam.width, cam.height, cam.near, cam.far
+        )
         if not any(sphere_in_view(view, c, r) for c, r in spheres):
             break
     return view

@@ -75,7 +75,8 @@ def hulls(uv: np.ndarray, depth: np.ndarray, ranges: np.ndarray, near: float) ->
         return []
     bounds = ranges.reshape(-1)
     closest = np.minimum.reduceat(np.append(depth, np.inf), bounds)[::2]
-    return [cv2.convexHull(uv[a:b])[:, 0, :] for (a, b), d in zip(ranges.tolist(), closest, strict=True) if d > near]
+    keep = zip(ranges.tolist(), closest, strict=True)
+    return [cv2.convexHull(uv[a:b])[:, 0, :] for (a, b), d in keep if d > near]
 
 
 @dataclass(frozen=True)
@@ -89,7 +90,11 @@ class _Spans:
 
 
 def _spans(
-    pts: np.ndarray, counts: np.ndarray, first_v: np.ndarray, ymin: np.ndarray, ymax: np.ndarray,
+    pts: np.ndarray,
+    counts: np.ndarray,
+    first_v: np.ndarray,
+    ymin: np.ndarray,
+    ymax: np.ndarray,
     sample: tuple[float, float],
 ) -> _Spans:
     """Scan-convert convex polygons: pixel ``(x, y)`` is covered when its sample point is inside.
@@ -138,7 +143,9 @@ def _spans(
     return _Spans(row, first, last, start)
 
 
-def _union_counts(group: np.ndarray, row: np.ndarray, first: np.ndarray, last: np.ndarray, n: int) -> np.ndarray:
+def _union_counts(
+    group: np.ndarray, row: np.ndarray, first: np.ndarray, last: np.ndarray, n: int
+) -> np.ndarray:
     """Pixels covered by the union of the spans of each group (overlaps counted once), shape (n,)."""
     keep = last >= first
     if not keep.any():
@@ -239,9 +246,11 @@ def coverage_mask(
     pts = np.concatenate(polygons).astype(np.float64)
     first_v = np.concatenate([[0], np.cumsum(counts)[:-1]])
     ys = pts[:, 1]
-    s = _spans(pts, counts, first_v, np.minimum.reduceat(ys, first_v), np.maximum.reduceat(ys, first_v), sample)
+    ymin, ymax = np.minimum.reduceat(ys, first_v), np.maximum.reduceat(ys, first_v)
+    s = _spans(pts, counts, first_v, ymin, ymax, sample)
     ok = (s.row >= 0) & (s.row < cam.height)
-    for r, a, b in zip(s.row[ok], np.maximum(s.first[ok], 0), np.minimum(s.last[ok], cam.width - 1), strict=True):
+    starts, stops = np.maximum(s.first[ok], 0), np.minimum(s.last[ok], cam.width - 1)
+    for r, a, b in zip(s.row[ok], starts, stops, strict=True):
         if b >= a:
             mask[r, a : b + 1] = True
     return mask

@@ -22,7 +22,7 @@ from wtkit.sim.config import SceneConfig
 from wtkit.sim.effects import apply_effects, build_effects, haze_pixels
 from wtkit.sim.params import SceneParams, hub_position
 from wtkit.sim.shadows import shadow_factor, shadow_mask
-from wtkit.sim.silhouette import hulls, rasterise_groups
+from wtkit.sim.silhouette import rasterise_groups
 from wtkit.sim.world import (
     PART_BLADE0,
     PART_HUB,
@@ -400,12 +400,14 @@ class Simulator:
             geo = self._turbine_geometry(ti)
             uv, depth = camera.project(geo.vertices)
             uv = uv.astype(np.float32)
-            index: dict[str, list[int]] = {}
-            for name in ("hub", "blade0", "blade1", "blade2", "tower", "tp"):
-                if name in geo.pieces:
-                    found = hulls(uv, depth, geo.pieces[name], camera.near)
-                    index[name] = list(range(len(polygons), len(polygons) + len(found)))
-                    polygons += found
+            index: dict[str, list[int]] = {name: [] for name in geo.labelled}
+            ranges, owner = geo.labelled_pieces
+            bounds = ranges.reshape(-1)
+            closest = np.minimum.reduceat(np.append(depth, np.inf), bounds)[::2]
+            front = closest > camera.near  # pieces reaching closer than the near plane are dropped
+            for (a, b), o in zip(ranges[front].tolist(), owner[front], strict=True):
+                index[geo.labelled[o]].append(len(polygons))
+                polygons.append(cv2.convexHull(uv[a:b])[:, 0, :])
             tower = ("tower", "tp") if "tp" in info.part_ids else ("tower",)
             for cat, blade, names in (
                 ("rotor", None, ("hub", "blade0", "blade1", "blade2")),
@@ -451,6 +453,19 @@ class _TurbineGeometry:
     vertices: np.ndarray
     pieces: dict[str, np.ndarray]
     coarse_pieces: tuple[np.ndarray, ...]
+
+    @property
+    def labelled(self) -> tuple[str, ...]:
+        """The parts that belong to a labelled object (all but the nacelle), in a fixed order."""
+        return tuple(n for n in ("hub", "blade0", "blade1", "blade2", "tower", "tp") if n in self.pieces)
+
+    @functools.cached_property
+    def labelled_pieces(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(ranges (P, 2), owner (P,))``: the pieces of :attr:`labelled` parts and their part index."""
+        names = self.labelled
+        ranges = np.concatenate([self.pieces[n] for n in names])
+        owner = np.repeat(np.arange(len(names)), [len(self.pieces[n]) for n in names])
+        return ranges, owner
 
     @classmethod
     def of(cls, parts: list[tuple[str, object]]) -> _TurbineGeometry:

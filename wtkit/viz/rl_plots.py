@@ -235,5 +235,12 @@ def plot_evaluation(result: dict[str, Any], out_dir: Path, max_paths: int = 25) 
         ax.set_xlabel("x - hub (m)")
         ax.grid(alpha=0.3)
     fig.axes[0].set_ylabel("y - hub (m)")
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D([], [], color=c, label=lab)
+        for c, lab in (("tab:green", "success"), ("tab:red", "collision"), ("tab:orange", "other failure"))
+    ]
+    fig.axes[0].legend(handles=handles, fontsize=8, loc="lower left")
     paths.append(_save(fig, out_dir / "eval_paths.png"))
     return paths
