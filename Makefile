@@ -3,8 +3,10 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
+WTKIT := $(VENV)/bin/wtkit
 STAMP := $(VENV)/.installed
 DEMO ?= runs/demo
+DEMO_WEIGHTS ?= weights/wtkit-yolov5s-turbine.pt
 
 .PHONY: venv install demo test lint bench clean
 
@@ -18,9 +20,23 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# The whole pipeline on a small built-in default: data -> detect -> fine-tune -> mAP -> DQN -> policy table.
 demo: $(STAMP)
-	$(VENV)/bin/wtkit gen-data --out $(DEMO)/data --num-images 48 --seed 0 --workers 2 --resolution 320x240 --overwrite
-	@echo "demo dataset: $(DEMO)/data (preview: $(DEMO)/data/preview.jpg)"
+	$(WTKIT) gen-data --out $(DEMO)/data --num-images 48 --seed 0 --workers 2 --resolution 320x240 --overwrite
+	$(WTKIT) detect $(DEMO)/data/images/val --weights $(DEMO_WEIGHTS) --imgsz 320 --out $(DEMO)/detect --save-txt --save-json
+	$(WTKIT) train-detector --data $(DEMO)/data/data.yaml --weights $(DEMO_WEIGHTS) --epochs 2 --imgsz 320 --batch 8 \
+		--workers 0 --project $(DEMO) --name detector --exist-ok
+	$(WTKIT) eval --map --data $(DEMO)/data/data.yaml --split val --weights $(DEMO)/detector/weights/best.pt --imgsz 320 \
+		--batch 8 --json-out $(DEMO)/eval/metrics.json --plots $(DEMO)/eval/plots --save-predictions $(DEMO)/eval/predictions.json
+	$(WTKIT) train-policy --steps 1500 --perception oracle --project $(DEMO) --name policy --seed 0
+	$(WTKIT) eval --policy $(DEMO)/policy/model.zip --episodes 10 --json-out $(DEMO)/policy/eval.json --plots $(DEMO)/policy/eval
+	@echo ""
+	@echo "demo results in $(DEMO)/:"
+	@echo "  data/preview.jpg        labelled synthetic images (dataset: data/data.yaml)"
+	@echo "  detect/                 shipped detector's boxes on the val images"
+	@echo "  detector/               2-epoch fine-tune (weights, results.csv, plots)"
+	@echo "  eval/                   mAP report (metrics.json) and plots"
+	@echo "  policy/                 DQN run (model.zip, plots) and its evaluation table (eval.json)"
 
 test: $(STAMP)
 	$(PY) -m pytest -q tests
@@ -30,6 +46,10 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_gen.py
+	$(PY) benchmarks/bench_detect.py
+	$(PY) benchmarks/bench_eval.py
+	$(PY) benchmarks/bench_train.py
+	$(PY) benchmarks/bench_env.py
 
 clean:
 	rm -rf runs $(VENV) .pytest_cache

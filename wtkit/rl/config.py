@@ -189,7 +189,7 @@ class EnvConfig:
     detector_conf: float = 0.25
     detector_device: str = "cpu"
     detector_threads: int = 1
-    """Torch threads for the detector's forward pass (0: leave torch's setting). 1 is fastest on a
+    """Torch threads (process-wide) for the detector's forward pass (0: leave torch's setting). 1 is fastest on a
     shared 2-core CPU: yolov5s at 320 took 40 ms with 1 thread and 1.4 s with 2 under load."""
     scene_config: str | None = None
     """Optional scene YAML (the gen-data SceneConfig); None uses the default scene."""

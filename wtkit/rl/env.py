@@ -227,18 +227,18 @@ class TurbineInspectionEnv(gymnasium.Env):
         return perceive(box, conf, depth, cfg.width, cfg.height, cfg.edge, cfg.far_m)
 
     def _detect(self, rgb: np.ndarray) -> Any:
-        """The detector on one RGB image, with ``detector_threads`` torch threads when set."""
-        k = self.cfg.detector_threads
-        if k <= 0:
-            return self._detector.predict([rgb], channels="rgb")[0]
-        import torch
+        """The detector on one RGB image.
 
-        prev = torch.get_num_threads()
-        torch.set_num_threads(k)
-        try:
-            return self._detector.predict([rgb], channels="rgb")[0]
-        finally:
-            torch.set_num_threads(prev)
+        With ``detector_threads`` > 0 the process's torch thread count is set to it before the
+        first forward pass and left there (switching it back and forth per call is slow).
+        """
+        k = self.cfg.detector_threads
+        if k > 0:
+            import torch
+
+            if torch.get_num_threads() != k:
+                torch.set_num_threads(k)
+        return self._detector.predict([rgb], channels="rgb")[0]
 
     def _distance(self) -> float:
         """UAV-turbine distance D: from the drone's centre to the nearest point of the rotor (hub, blades), m."""
