@@ -18,10 +18,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pybullet as p
 
 from wtkit.rl.config import DroneConfig, WindConfig
 from wtkit.rl.observation import Kinematics
+from wtkit.sim.simulator import import_pybullet
+
+p = import_pybullet()
 
 GRAVITY = 9.81
 

@@ -80,6 +80,12 @@ def _pybullet():
     return pybullet
 
 
+def import_pybullet():
+    """pybullet, imported without the build-time banner its C module prints on first import."""
+    with _quiet_c_output():
+        return _pybullet()
+
+
 CLASS_NAMES = ("rotor", "blade", "tower")
 BACKGROUND_SCALE = 4  # sky and ground are computed at 1/4 resolution and resized (they are smooth)
 LOD_ROTOR_PX = 150.0  # distractors whose rotor looks smaller than this (params.camera) get coarse meshes
