@@ -3,9 +3,11 @@
 Method (as the reference measurement it is compared with): YOLOv5s, seed 0, BatchNorm statistics
 calibrated on one random batch (a fresh model's activations vanish into slow denormals otherwise),
 fused, eval, float32, ``torch.inference_mode``, ``torch.rand`` input, threads = CPU cores; warm-up,
-then the median of repeated forward passes (NMS excluded). The end-to-end ``Detector.predict``
-(letterbox + model + NMS on a 640×480 uint8 image) is timed too. Writes
-``benchmarks/results/detect.json``.
+then the median of repeated forward passes (NMS excluded). The ``compiled`` variant is
+``torch.compile`` (inductor, frozen weights) of the channels_last model; its first call per shape
+(the compilation) is reported apart and excluded from the timings. The end-to-end
+``Detector.predict`` (letterbox + model + NMS on a 640×480 uint8 image) is timed eager and
+compiled. Writes ``benchmarks/results/detect.json``.
 
 Usage: ``python benchmarks/bench_detect.py [--repeats 20] [--nc 80] [--out PATH]``
 """
@@ -86,7 +88,12 @@ def variants(model: YOLOv5) -> dict[str, Callable[[torch.Tensor], torch.Tensor]]
     def run_cl(x: torch.Tensor) -> torch.Tensor:
         return cl(x.contiguous(memory_format=torch.channels_last))[0]
 
-    return {"contiguous": run_eager, "channels_last": run_cl}
+    compiled = torch.compile(copy.deepcopy(cl), dynamic=False, options={"freezing": True})
+
+    def run_compiled(x: torch.Tensor) -> torch.Tensor:
+        return compiled(x.contiguous(memory_format=torch.channels_last))[0]
+
+    return {"contiguous": run_eager, "channels_last": run_cl, "compiled": run_compiled}
 
 
 def stats(ms: list[float]) -> dict[str, float]:
@@ -109,9 +116,15 @@ def main() -> None:
     model = copy.deepcopy(unfused).fuse()
     fns = variants(model)
     results: dict[str, dict] = {name: {} for name in fns}
+    compile_s: dict[str, float] = {}
+    max_abs_diff: dict[str, float] = {}
     with torch.inference_mode():
         for batch, size in ((1, 320), (1, 640), (8, 320), (8, 640)):
             x = torch.rand(batch, 3, size, size)
+            t0 = time.perf_counter()
+            out_compiled = fns["compiled"](x)  # first call of a shape: compilation
+            compile_s[f"b{batch}_{size}"] = round(time.perf_counter() - t0, 1)
+            max_abs_diff[f"b{batch}_{size}"] = float((out_compiled - fns["channels_last"](x)).abs().max())
             repeats = args.repeats if batch == 1 else max(args.repeats // 4, 3)
             timings = timed_interleaved({k: (lambda f=f, x=x: f(x)) for k, f in fns.items()},
                                         args.warmup if batch == 1 else 1, repeats)
@@ -129,10 +142,19 @@ def main() -> None:
     img = (np.random.default_rng(0).random((480, 640, 3)) * 255).astype(np.uint8)
     e2e = stats(timed(lambda: detector.predict(img), args.warmup, args.repeats))
     print("detector.predict 640x480 @640", json.dumps(e2e))
+    with tempfile.TemporaryDirectory() as tmp:
+        ckpt = save_checkpoint(Path(tmp) / "bench.pt", unfused, names=unfused.names, imgsz=640, half=False)
+        fast = Detector(ckpt, imgsz=640, conf=0.25, device="cpu", compile=True)
+    e2e_compiled = stats(timed(lambda: fast.predict(img), args.warmup, args.repeats))
+    print("detector.predict 640x480 @640 compiled", json.dumps(e2e_compiled))
 
     best = min(results, key=lambda k: results[k]["b1_640"]["median_ms"] + results[k]["b1_320"]["median_ms"])
     speedup = {
         size: round(REFERENCE_MS[size] / results[best][f"b1_{size}"]["median_ms"], 2) for size in REFERENCE_MS
+    }
+    speedup_eager = {
+        size: round(REFERENCE_MS[size] / results["channels_last"][f"b1_{size}"]["median_ms"], 2)
+        for size in REFERENCE_MS
     }
     report = {
         "model": f"yolov5s nc={args.nc}, fused, float32, eval, torch.inference_mode, BN calibrated",
@@ -151,8 +173,12 @@ def main() -> None:
         "variants": results,
         "best_variant": best,
         "detector_predict_640x480_at_640": {**e2e, "channels_last": detector.channels_last},
+        "detector_predict_640x480_at_640_compiled": {**e2e_compiled, "compiled": fast.compiled},
+        "compiled_first_call_s": compile_s,
+        "compiled_max_abs_diff_vs_eager": max_abs_diff,
         "reference_b1_ms": REFERENCE_MS,
         "speedup_vs_reference_b1": speedup,
+        "speedup_vs_reference_b1_eager_channels_last": speedup_eager,
         "channels_last_speedup": {
             key: round(results["contiguous"][key]["median_ms"] / results["channels_last"][key]["median_ms"], 2)
             for key in results["contiguous"]

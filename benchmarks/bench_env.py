@@ -6,7 +6,9 @@ torch threads (default 1, the fastest on a shared 2-core machine), random action
 pybullet stepping), rendering (the bare pybullet render for oracle; render + sky, haze and
 sensor effects for yolo), detector (YOLOv5 forward + NMS) and edge detection (blur, Canny,
 Hough); the rest is observation encoding, reward, resets (scene builds) and Python overhead.
-Targets on 2 cores: >= 100 steps/s oracle, >= 15 steps/s yolo (yolov5s at 320).
+Targets on 2 cores: >= 100 steps/s oracle, >= 15 steps/s yolo (yolov5s at 320). ``yolo_compiled``
+is the yolo phase with ``detector_compile=True`` (``torch.compile`` of the detector; the
+compilation falls in the first reset, reported as ``first_reset_s``, not in the timed steps).
 
 ``--train-run DIR`` adds the wall time of a finished ``wtkit train-policy`` run (its summary.json).
 ``os.getloadavg()`` is recorded beside the numbers: the machine may be shared.
@@ -46,7 +48,7 @@ def _timed(owner: object, name: str, bucket: dict[str, float], key: str) -> None
     setattr(owner, name, wrapper)
 
 
-def phase(perception: str, steps: int, threads: int, weights: str | None) -> dict:
+def phase(perception: str, steps: int, threads: int, weights: str | None, compile: bool = False) -> dict:
     import gymnasium
     import numpy as np
     import torch
@@ -73,11 +75,14 @@ def phase(perception: str, steps: int, threads: int, weights: str | None) -> dic
     _timed(Drone, "fly", t, "physics")
     _timed(Simulator, "camera_image" if perception == "oracle" else "render_view", t, "render")
     _timed(perc, "detect_leading_edge", t, "edge")
-    env = gymnasium.make("wtkit/TurbineInspection-v0", perception=perception, weights=weights)
+    env = gymnasium.make("wtkit/TurbineInspection-v0", perception=perception, weights=weights,
+                         config={"detector_compile": compile})
     if perception == "yolo":
         _timed(env.unwrapped, "_detect", t, "detector")
     rng = np.random.default_rng(0)
+    t_first = time.perf_counter()
     env.reset(seed=0)
+    first_reset_s = time.perf_counter() - t_first  # includes the compilation with compile=True
     while True:  # warm-up episode
         _, _, term, trunc, _ = env.step(int(rng.integers(7)))
         if term or trunc:
@@ -104,6 +109,8 @@ def phase(perception: str, steps: int, threads: int, weights: str | None) -> dic
         "ms_per_step_by_part": {k: round(1000 * v / steps, 3) for k, v in t.items()},
         "threads": threads,
         "weights": weights,
+        "detector_compile": compile,
+        "first_reset_s": round(first_reset_s, 2),
     }
     if note:
         out["note"] = note
@@ -119,17 +126,19 @@ def main() -> None:
         "--weights", default=None, help="detector checkpoint for yolo (default: shipped/interim if present)"
     )
     ap.add_argument("--train-run", default=None, help="a finished train-policy run folder (reads summary.json)")
-    ap.add_argument("--phase", choices=["oracle", "yolo"], default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--phase", choices=["oracle", "yolo", "yolo_compiled"], default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.phase:
-        print(json.dumps(phase(args.phase, args.steps, args.threads, args.weights)))
+        perception = "oracle" if args.phase == "oracle" else "yolo"
+        result = phase(perception, args.steps, args.threads, args.weights, compile=args.phase == "yolo_compiled")
+        print(json.dumps(result))
         return
     weights = args.weights or next((str(p) for p in WEIGHT_CANDIDATES if p.is_file()), None)
     result: dict = {
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count(), "platform": platform.platform()},
         "loadavg_before": os.getloadavg(),
     }
-    for perception in ("oracle", "yolo"):
+    for perception in ("oracle", "yolo", "yolo_compiled"):
         cmd = [
             sys.executable,
             __file__,
@@ -140,7 +149,7 @@ def main() -> None:
             "--threads",
             str(args.threads),
         ]
-        if perception == "yolo" and weights:
+        if perception != "oracle" and weights:
             cmd += ["--weights", weights]
         proc = subprocess.run(cmd, capture_output=True, text=True, check=True)
         result[perception] = json.loads(proc.stdout.strip().splitlines()[-1])

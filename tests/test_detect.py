@@ -185,6 +185,39 @@ def test_detector_matches_the_manual_pipeline(tiny_ckpt: Path, tiny_model: YOLOv
     assert set(res.class_names) <= {"blade", "hub"}
 
 
+def test_compiled_detector_matches_eager(tiny_ckpt: Path) -> None:
+    eager = Detector(tiny_ckpt, imgsz=96, conf=0.3, device="cpu")
+    fast = Detector(tiny_ckpt, imgsz=96, conf=0.3, device="cpu", compile=True)
+    img = _image(60, 90)
+    (ref,), (got,) = eager.predict(img), fast.predict(img)
+    assert fast.compiled, "torch.compile fell back to eager on this machine"
+    assert len(got) == len(ref) > 0
+    np.testing.assert_allclose(got.xyxy, ref.xyxy, atol=1e-2)
+    np.testing.assert_allclose(got.conf, ref.conf, atol=1e-4)
+
+
+def test_failed_compilation_warns_and_runs_eagerly(
+    tiny_ckpt: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    def broken_compile(model, **kwargs):
+        def run(x):
+            raise RuntimeError("no C++ compiler found\nmore detail")
+
+        return run
+
+    monkeypatch.setattr(torch, "compile", broken_compile)
+    det = Detector(tiny_ckpt, imgsz=96, conf=0.3, device="cpu", compile=True)
+    ref = Detector(tiny_ckpt, imgsz=96, conf=0.3, device="cpu")
+    img = _image(60, 90)
+    with caplog.at_level("WARNING"):
+        (got,) = det.predict(img)
+    assert not det.compiled
+    assert "torch.compile failed (no C++ compiler found); running the detector eagerly" in caplog.text
+    np.testing.assert_allclose(got.xyxy, ref.predict(img)[0].xyxy, atol=1e-5)
+    with pytest.raises(ConfigError, match="compile: needs weights the Detector loads itself"):
+        Detector(YOLOv5("n", nc=2), compile=True)
+
+
 def test_detector_batches_and_formats_agree(tiny_ckpt: Path) -> None:
     det = Detector(tiny_ckpt, imgsz=96, conf=0.3, device="cpu")
     a, b, c = _image(60, 90, 1), _image(60, 90, 2), _image(90, 40, 3)

@@ -122,14 +122,31 @@ def test_yolo_perception_wiring_with_a_tiny_random_detector(tmp_path):
     model = YOLOv5("n", nc=3, names=["rotor", "blade", "tower"])
     weights = save_checkpoint(tmp_path / "tiny.pt", model, names=["rotor", "blade", "tower"], imgsz=160)
     env = gymnasium.make(
-        ENV_ID, perception="yolo", weights=weights, config={**SMALL, "detector_imgsz": 160, "start_tries": 2}
+        ENV_ID,
+        perception="yolo",
+        weights=weights,
+        config={**SMALL, "detector_imgsz": 160, "start_tries": 2, "detector_threads": 2},
     )
+    detector = env.unwrapped._detector
+    seen_threads = []
+    predict = detector.predict
+
+    def counting_predict(*args, **kwargs):
+        seen_threads.append(torch.get_num_threads())
+        return predict(*args, **kwargs)
+
+    detector.predict = counting_predict
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     for _ in range(2):
         obs, r, terminated, truncated, info = env.step(6)
+        assert torch.get_num_threads() == 1  # the detector's threads are set for its call only
         assert env.observation_space.contains(obs)
         assert np.isfinite(r)
         if terminated or truncated:
             break
     env.close()
+    torch.set_num_threads(threads)
+    assert seen_threads and set(seen_threads) == {2}

@@ -143,6 +143,12 @@ class Detector:
         classes: Keep only these class ids.
         channels_last: NHWC memory format; None uses it on CPU (measured faster there).
         weights_dir: Cache folder for hub downloads.
+        compile: Compile the fused model with ``torch.compile`` (inductor, weights frozen as
+            constants). On CPU this measured ~1.5x faster at 320 (``benchmarks/results/detect.json``)
+            but costs ~30 s on the first call and ~10 s for each new input shape, so it pays off for
+            long runs (RL training, large folders). Outputs differ from eager by float rounding
+            (~1e-4 relative). Needs a C++ compiler; when compilation fails the Detector warns once
+            and runs eagerly.
     """
 
     def __init__(
@@ -160,6 +166,7 @@ class Detector:
         classes: Sequence[int] | None = None,
         channels_last: bool | None = None,
         weights_dir: str | os.PathLike | None = None,
+        compile: bool = False,
     ) -> None:
         if not 0.0 <= conf <= 1.0:
             raise ConfigError(f"conf: got {conf}, expected a value in [0, 1]")
@@ -196,6 +203,27 @@ class Detector:
         self.names: tuple[str, ...] = tuple(getattr(self.model, "names", None) or
                                             [str(i) for i in range(self.model.nc)])
         self.nc: int = int(self.model.nc)
+        self._compiled: Any = None
+        if compile:
+            if not self._owned:
+                raise ConfigError("compile: needs weights the Detector loads itself (a path or hub name), "
+                                  "not an in-memory model that may still change")
+            self._compiled = torch.compile(self.model, dynamic=False, options={"freezing": True})
+
+    @property
+    def compiled(self) -> bool:
+        """Whether forward passes go through the compiled model (False after a failed compilation)."""
+        return self._compiled is not None
+
+    def _forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self._compiled is not None:
+            try:
+                return self._compiled(x)[0]
+            except Exception as exc:  # noqa: BLE001 - any compiler failure falls back to eager
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                log.warning("torch.compile failed (%s); running the detector eagerly", first[:200])
+                self._compiled = None
+        return self.model(x)[0]
 
     # ------------------------------------------------------------------ low level
     def preprocess(
@@ -245,7 +273,7 @@ class Detector:
         try:
             model.eval()
             with torch.inference_mode():
-                pred = model(x)[0]
+                pred = self._forward(x)
                 dets = nms(pred.float(), self.conf, self.iou, multi_label=self.multi_label,
                            agnostic=self.agnostic, max_det=self.max_det, classes=self.classes)
         finally:

@@ -333,6 +333,10 @@ class _Trainer:
         else:
             self.model, self.source = build_model(c, self.names, spec.yaml_path)
         self.model.to(self.device)
+        # NHWC on CPU: oneDNN's convolutions (forward and backward) measured ~1.4x faster at 320
+        self.channels_last = self.device.type == "cpu"
+        if self.channels_last:
+            self.model.to(memory_format=torch.channels_last)
         from wtkit.detect.weights import freeze
 
         self.frozen = freeze(self.model, c.freeze) if c.freeze else []
@@ -460,6 +464,8 @@ class _Trainer:
         for i, (images, targets, _infos) in enumerate(self.train_loader):
             ni = i + self.nb * epoch
             x = images.to(self.device, non_blocking=True).float() / 255
+            if self.channels_last:
+                x = x.contiguous(memory_format=torch.channels_last)
             if ni <= self.nw:
                 accumulate = apply_warmup(self.optimizer, hyp, ni, self.nw, self.lf(epoch), c.batch)
             with torch.autocast(self.device.type, enabled=self.amp):
@@ -522,7 +528,7 @@ class _Trainer:
 
         args = {**to_mapping(self.config), "hyperparameters": self.hyp.to_dict()}
         train_state = {
-            "model": {k: v.detach().cpu().clone() for k, v in self.model.state_dict().items()},
+            "model": {k: v.detach().cpu().contiguous().clone() for k, v in self.model.state_dict().items()},
             "optimizer": self.optimizer.state_dict(),
             "scheduler": self.scheduler.state_dict(),
             "scaler": self.scaler.state_dict() if self.amp else {},

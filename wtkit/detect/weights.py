@@ -274,7 +274,7 @@ def save_checkpoint(
         raise ValueError(f"names has {len(names)} entries but the model has nc={model.nc}")
     state_dict = {}
     for key, value in model.state_dict().items():
-        value = value.detach().to("cpu", copy=True)
+        value = value.detach().to("cpu", copy=True).contiguous()  # files independent of the memory format
         if half and value.is_floating_point() and not key.endswith("anchors"):
             value = value.half()
         state_dict[key] = value

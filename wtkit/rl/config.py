@@ -188,9 +188,14 @@ class EnvConfig:
     detector_imgsz: int = 320
     detector_conf: float = 0.25
     detector_device: str = "cpu"
-    detector_threads: int = 1
-    """Torch threads (process-wide) for the detector's forward pass (0: leave torch's setting). 1 is fastest on a
-    shared 2-core CPU: yolov5s at 320 took 40 ms with 1 thread and 1.4 s with 2 under load."""
+    detector_compile: bool = False
+    """Run the detector through ``torch.compile`` (see ``Detector(compile=...)``): faster per step
+    once compiled, but the first step of each process waits ~20 s for the compilation."""
+    detector_threads: int = 0
+    """Torch threads for the detector's forward pass, set for that call only (the rest of the process,
+    e.g. the DQN's MLP, keeps its own setting). 0: every CPU core (``train-policy`` divides the cores
+    among its environment processes). Measured on an idle 2-core machine: 17 steps/s with 2 threads,
+    15 with 1; on a machine busy with other jobs, 1 thread avoids the threads waiting on each other."""
     scene_config: str | None = None
     """Optional scene YAML (the gen-data SceneConfig); None uses the default scene."""
     drone: DroneConfig = field(default_factory=DroneConfig)

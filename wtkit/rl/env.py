@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 from pathlib import Path
 from typing import Any, Literal
 
@@ -141,6 +142,7 @@ class TurbineInspectionEnv(gymnasium.Env):
                 imgsz=self.cfg.detector_imgsz,
                 conf=self.cfg.detector_conf,
                 device=self.cfg.detector_device,
+                compile=self.cfg.detector_compile,
             )
         from wtkit.sim import Simulator, load_scene_config
 
@@ -229,16 +231,20 @@ class TurbineInspectionEnv(gymnasium.Env):
     def _detect(self, rgb: np.ndarray) -> Any:
         """The detector on one RGB image.
 
-        With ``detector_threads`` > 0 the process's torch thread count is set to it before the
-        first forward pass and left there (switching it back and forth per call is slow).
+        The forward pass runs with ``detector_threads`` torch threads (0: all cores); the process's
+        thread count is restored afterwards (switching measured free of cost).
         """
-        k = self.cfg.detector_threads
-        if k > 0:
-            import torch
+        import torch
 
-            if torch.get_num_threads() != k:
-                torch.set_num_threads(k)
-        return self._detector.predict([rgb], channels="rgb")[0]
+        k = self.cfg.detector_threads or os.cpu_count() or 1
+        before = torch.get_num_threads()
+        if before != k:
+            torch.set_num_threads(k)
+        try:
+            return self._detector.predict([rgb], channels="rgb")[0]
+        finally:
+            if before != k:
+                torch.set_num_threads(before)
 
     def _distance(self) -> float:
         """UAV-turbine distance D: from the drone's centre to the nearest point of the rotor (hub, blades), m."""

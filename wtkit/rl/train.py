@@ -11,8 +11,10 @@ receives ``model.zip``, ``env_config.json``, ``monitor.csv``, ``trajectories.jso
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import logging
+import os
 import re
 import time
 from collections.abc import Callable
@@ -87,7 +89,8 @@ class TrainConfig:
     torch_threads: int = 1
     """Threads of the DQN's MLP (1 is ~10x faster than 2 on a busy 2-core machine)."""
     detector_threads: int = 0
-    """Torch threads of the detector in each environment (0: as many as torch picks)."""
+    """Torch threads of the detector in each environment (0: the env config's value, or when that is
+    0 too, the CPU cores divided among the environments)."""
     plots: bool = True
 
     def __post_init__(self) -> None:
@@ -150,12 +153,12 @@ def _env_factory(rank: int, cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Ca
         from wtkit.rl.baselines import ConstantObservation
         from wtkit.rl.recording import TrajectoryRecorder
 
-        if cfg.detector_threads > 0 and cfg.n_envs > 1:
-            import torch
-
-            torch.set_num_threads(cfg.detector_threads)
+        threads = cfg.detector_threads or env_cfg.detector_threads or max(1, (os.cpu_count() or 1) // cfg.n_envs)
         env = gymnasium.make(
-            "wtkit/TurbineInspection-v0", perception=cfg.perception, weights=cfg.weights, config=env_cfg
+            "wtkit/TurbineInspection-v0",
+            perception=cfg.perception,
+            weights=cfg.weights,
+            config=dataclasses.replace(env_cfg, detector_threads=threads),
         )
         suffix = "" if rank == 0 else f"_{rank}"
         env = TrajectoryRecorder(env, run_dir / f"trajectories{suffix}.jsonl", cfg.trajectory_every)

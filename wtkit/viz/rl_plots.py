@@ -3,7 +3,7 @@
 Fig. 4: the centring reward over the image; Fig. 5: mean episode length vs steps; Fig. 6: mean
 episode reward vs steps; Fig. 7: trajectories of every 100th episode with the turbine drawn.
 Trajectories are shown in the turbine frame of their episode: x = distance in front of the hub
-along the rotor axis, y = lateral offset, z = height above the tower base (metres).
+along the rotor axis, y = lateral offset, z = height above the hub (metres).
 """
 
 from __future__ import annotations
@@ -119,14 +119,21 @@ def turbine_frame(points: np.ndarray, hub: Sequence[float], base: Sequence[float
     return np.stack([rel @ a, rel @ lat, rel[:, 2]], axis=1)
 
 
-def _draw_turbine(ax: Any, hub_h: float, radius: float) -> None:
+def _draw_turbine(ax: Any, hub_h: float, radius: float, radii: Sequence[float] = ()) -> None:
+    """Rotor disc (grey), tower and the paper's wireframe box, in the hub-centred frame (hub at z = 0).
+
+    ``radii``: the smallest and largest rotor radius of the episodes, dotted where they differ.
+    """
     th = np.linspace(0, 2 * np.pi, 60)
-    ax.plot(np.zeros_like(th), radius * np.cos(th), hub_h + radius * np.sin(th), color="grey", lw=1)
-    ax.plot([0, 0], [0, 0], [0, hub_h], color="grey", lw=3)
+    ax.plot(np.zeros_like(th), radius * np.cos(th), radius * np.sin(th), color="grey", lw=1.2)
+    for r in radii:
+        if abs(r - radius) > 0.05 * radius:
+            ax.plot(np.zeros_like(th), r * np.cos(th), r * np.sin(th), color="grey", lw=0.6, ls=":")
+    ax.plot([0, 0], [0, 0], [-hub_h, 0], color="grey", lw=3)
     # the paper's green dashed wireframe box around the rotor
     x0, x1 = -5.0, 5.0
     y0, y1 = -radius, radius
-    z0, z1 = hub_h - radius, hub_h + radius
+    z0, z1 = -radius, radius
     for ys, zs in (((y0, y1), (z0, z0)), ((y0, y1), (z1, z1)), ((y0, y0), (z0, z1)), ((y1, y1), (z0, z1))):
         for x in (x0, x1):
             ax.plot([x, x], ys, zs, color="green", ls="--", lw=1)
@@ -144,29 +151,36 @@ def read_trajectories(run_dir: Path) -> list[dict[str, Any]]:
 
 
 def plot_trajectories(trajs: list[dict[str, Any]], path: Path, title: str) -> Path:
-    """Trajectories in the turbine frame (3-D), coloured by episode, start marked, turbine drawn."""
+    """Trajectories in each episode's hub-centred turbine frame (3-D), coloured by episode.
+
+    Episodes sample different turbines, so every path is drawn relative to its own hub (x in front
+    of the rotor, y lateral, z above the hub); the rotor of median size is drawn, other sizes as
+    dotted circles. Start marked with a dot, end with a cross.
+    """
     import matplotlib
 
     fig = _figure(figsize=(7.5, 6.0))
     ax = fig.add_subplot(111, projection="3d")
     cmap = matplotlib.colormaps["viridis"]
     n = max(1, len(trajs) - 1)
-    hub_h = radius = 0.0
+    hub_heights, radii = [], []
     for i, t in enumerate(trajs):
         pts = turbine_frame(np.asarray(t["positions"]), t["hub"], t["base"], t["rotor_axis"])
+        hub_h = float(t["hub"][2] - t["base"][2])
+        pts[:, 2] -= hub_h
         c = cmap(i / n)
         ax.plot(
             pts[:, 0], pts[:, 1], pts[:, 2], color=c, lw=1.5, label=f"ep {t['episode']}" if len(trajs) <= 12 else None
         )
         ax.scatter(pts[:1, 0], pts[:1, 1], pts[:1, 2], color=c, s=12)
         ax.scatter(pts[-1:, 0], pts[-1:, 1], pts[-1:, 2], color=c, s=18, marker="x")
-        hub_h = max(hub_h, float(t["hub"][2] - t["base"][2]))
-        radius = max(radius, float(t["rotor_radius_m"]))
+        hub_heights.append(hub_h)
+        radii.append(float(t["rotor_radius_m"]))
     if trajs:
-        _draw_turbine(ax, hub_h, radius)
+        _draw_turbine(ax, float(np.median(hub_heights)), float(np.median(radii)), (min(radii), max(radii)))
     ax.set_xlabel("in front of hub (m)")
     ax.set_ylabel("lateral (m)")
-    ax.set_zlabel("height (m)")
+    ax.set_zlabel("above hub (m)")
     ax.set_title(title)
     if 0 < len(trajs) <= 12:
         ax.legend(fontsize=7, loc="upper left")
