@@ -3,8 +3,10 @@
 Measures YOLOv5s (nc=3) at batch 16 for imgsz 320 and 640, ``--freeze 10`` and ``--freeze 0``, the same
 settings as the reference's measurement (``../shared/reference/yolov5.md``, "Measured here": 0.9 s per
 iteration frozen and 1.45 s unfrozen at 320). Synthetic images with 4 boxes each; 2 warm-up
-iterations, then the median of N. The data-loading part iterates the real training DataLoader
-(mosaic, affine, albumentations, HSV, flips) over a rendered dataset without any model.
+iterations, then the median of N. ``compute`` is channels-last (NHWC model and input), as the
+trainer runs on CPU; ``compute_contiguous`` the default layout, timed alternately with it. The
+data-loading part iterates the real training DataLoader (mosaic, affine, albumentations, HSV,
+flips) over a rendered dataset without any model.
 
 Usage::
 
@@ -49,35 +51,49 @@ def _targets(batch: int, rng: torch.Generator) -> torch.Tensor:
     return torch.tensor(rows)
 
 
-def bench_compute(imgsz: int, n_freeze: int, batch: int, iters: int, warmup: int = 2) -> dict:
-    """Seconds per training iteration (median) of YOLOv5s nc=3 on synthetic data."""
+def _setup(imgsz: int, n_freeze: int, batch: int, fmt: torch.memory_format) -> tuple:
     torch.manual_seed(0)
-    model = YOLOv5("s", nc=3)
+    model = YOLOv5("s", nc=3).to(memory_format=fmt)
     frozen = freeze(model, n_freeze) if n_freeze else []
-    prefixes = frozen_prefixes(n_freeze)
     hyp = Hyp()
     loss_fn = YoloLoss(model.anchors, 3, hyp, imgsz)
     opt = build_optimizer(model, hyp, batch)
+    set_train_mode(model, frozen_prefixes(n_freeze))
+    return model, frozen, loss_fn, opt
+
+
+def bench_compute(imgsz: int, n_freeze: int, batch: int, iters: int, warmup: int = 2) -> list[dict]:
+    """Seconds per training iteration (median) of YOLOv5s nc=3 on synthetic data.
+
+    Two memory layouts, timed alternately so that a change of machine load affects both alike:
+    channels-last (NHWC model and input, as ``wtkit train-detector`` trains on CPU) and contiguous.
+    """
     rng = torch.Generator().manual_seed(0)
     x = torch.rand(batch, 3, imgsz, imgsz, generator=rng)
     targets = _targets(batch, rng)
-    set_train_mode(model, prefixes)
-    times = []
+    layouts = {"channels_last": torch.channels_last, "contiguous": torch.contiguous_format}
+    setups = {name: _setup(imgsz, n_freeze, batch, fmt) for name, fmt in layouts.items()}
+    inputs = {name: x.contiguous(memory_format=fmt) for name, fmt in layouts.items()}
+    times: dict[str, list[float]] = {name: [] for name in layouts}
     for i in range(warmup + iters):
-        t0 = time.perf_counter()
-        opt.zero_grad(set_to_none=True)
-        loss, _ = loss_fn(model(x), targets)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), CLIP_NORM)
-        opt.step()
-        if i >= warmup:
-            times.append(time.perf_counter() - t0)
-    med = statistics.median(times)
-    return {
-        "imgsz": imgsz, "batch": batch, "freeze": n_freeze, "frozen_tensors": len(frozen),
-        "s_per_iter_median": round(med, 4), "s_per_iter_min": round(min(times), 4),
-        "s_per_iter_max": round(max(times), 4), "images_per_s": round(batch / med, 2), "iters": iters,
-    }
+        for name, (model, _, loss_fn, opt) in setups.items():
+            t0 = time.perf_counter()
+            opt.zero_grad(set_to_none=True)
+            loss, _ = loss_fn(model(inputs[name]), targets)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), CLIP_NORM)
+            opt.step()
+            if i >= warmup:
+                times[name].append(time.perf_counter() - t0)
+    out = []
+    for name, ts in times.items():
+        med = statistics.median(ts)
+        out.append({
+            "imgsz": imgsz, "batch": batch, "freeze": n_freeze, "frozen_tensors": len(setups[name][1]),
+            "memory_format": name, "s_per_iter_median": round(med, 4), "s_per_iter_min": round(min(ts), 4),
+            "s_per_iter_max": round(max(ts), 4), "images_per_s": round(batch / med, 2), "iters": iters,
+        })
+    return out
 
 
 def bench_loader(images: list[Path], imgsz: int, batch: int, workers: int, batches: int) -> dict:
@@ -120,11 +136,13 @@ def main(argv: list[str] | None = None) -> int:
     load_before = os.getloadavg()
     t_start = time.perf_counter()
     compute = []
+    contiguous = []
     for imgsz in (320, 640):
         for n_freeze in (10, 0):
-            r = bench_compute(imgsz, n_freeze, args.batch, args.iters)
-            print(r, flush=True)
-            compute.append(r)
+            cl, contig = bench_compute(imgsz, n_freeze, args.batch, args.iters)
+            print(cl, contig, sep="\n", flush=True)
+            compute.append(cl)
+            contiguous.append(contig)
     with tempfile.TemporaryDirectory() as tmp:
         spec = load_data_yaml(_dataset(args.data, tmp))
         images = list_images(spec, "train")
@@ -139,6 +157,9 @@ def main(argv: list[str] | None = None) -> int:
     for imgsz in (320, 640):
         f10, f0 = by[(imgsz, 10)], by[(imgsz, 0)]
         summary[f"speedup_freeze10_vs_0_at_{imgsz}"] = round(f0["s_per_iter_median"] / f10["s_per_iter_median"], 3)
+    for r in contiguous:
+        cl = by[(r["imgsz"], r["freeze"])]["s_per_iter_median"]
+        summary[f"channels_last_speedup_{r['imgsz']}_freeze{r['freeze']}"] = round(r["s_per_iter_median"] / cl, 3)
     for key, ref in REFERENCE_S_PER_ITER.items():
         imgsz, fr = key.split("_freeze")
         ours = by[(int(imgsz), int(fr))]["s_per_iter_median"]
@@ -156,6 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         "loadavg_after": [round(v, 2) for v in os.getloadavg()],
         "reference_s_per_iter": REFERENCE_S_PER_ITER,
         "compute": compute,
+        "compute_contiguous": contiguous,
         "dataloader": loader,
         "summary": summary,
         "seconds": round(time.perf_counter() - t_start, 1),

@@ -38,6 +38,10 @@ def detect(
         Path | None,
         typer.Option("--weights-dir", help="Cache for hub downloads \\[default: $WTKIT_WEIGHTS_DIR or torch.hub's]."),
     ] = None,
+    compile: Annotated[
+        bool,
+        typer.Option("--compile", help="torch.compile the model: ~20 s at start, faster per image (large jobs)."),
+    ] = False,
 ) -> None:
     """Detect turbine parts (or any trained classes) and draw the boxes."""
     from wtkit.detect.run import DetectConfig, run_detect
@@ -57,6 +61,7 @@ def detect(
         save_json=save_json,
         batch_size=batch_size,
         weights_dir=str(weights_dir) if weights_dir is not None else None,
+        compile=compile,
     )
     bar = Progress(TextColumn("detect"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console)
     task = bar.add_task("images", total=None)

@@ -66,6 +66,8 @@ class DetectConfig:
     """Box line width in pixels; None scales with the image."""
     weights_dir: str | None = None
     """Cache folder for hub downloads (else $WTKIT_WEIGHTS_DIR or torch.hub's)."""
+    compile: bool = False
+    """Compile the model with torch.compile (pays off for large folders and videos)."""
 
     def __post_init__(self) -> None:
         check_value("imgsz", self.imgsz, 32, 8192)
@@ -301,7 +303,7 @@ def run_detect(cfg: DetectConfig, progress: Progress | None = None) -> DetectSum
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError(f"out: {out_dir} exists and is not a folder")
     detector = Detector(cfg.weights, imgsz=cfg.imgsz, conf=cfg.conf, iou=cfg.iou, max_det=cfg.max_det,
-                        device=cfg.device, weights_dir=cfg.weights_dir)
+                        device=cfg.device, weights_dir=cfg.weights_dir, compile=cfg.compile)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     writer = _Writer(cfg, out_dir)
