@@ -6,9 +6,10 @@ torch threads (default 1, the fastest on a shared 2-core machine), random action
 pybullet stepping), rendering (the bare pybullet render for oracle; render + sky, haze and
 sensor effects for yolo), detector (YOLOv5 forward + NMS) and edge detection (blur, Canny,
 Hough); the rest is observation encoding, reward, resets (scene builds) and Python overhead.
-Targets on 2 cores: >= 100 steps/s oracle, >= 15 steps/s yolo (yolov5s at 320). ``yolo_compiled``
-is the yolo phase with ``detector_compile=True`` (``torch.compile`` of the detector; the
-compilation falls in the first reset, reported as ``first_reset_s``, not in the timed steps).
+Targets on 2 cores: >= 100 steps/s oracle, >= 15 steps/s yolo (yolov5s at 320). The yolo phase
+runs the detector with 1 thread (the default); ``yolo_2_threads`` with ``detector_threads=2``;
+``yolo_compiled`` with ``detector_compile=True`` (``torch.compile``; the compilation falls in the
+first reset, reported as ``first_reset_s``, not in the timed steps).
 
 ``--train-run DIR`` adds the wall time of a finished ``wtkit train-policy`` run (its summary.json).
 ``os.getloadavg()`` is recorded beside the numbers: the machine may be shared.
@@ -28,6 +29,7 @@ import time
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results" / "env.json"
+PHASES = ("oracle", "yolo", "yolo_2_threads", "yolo_compiled")
 ROOT = Path(__file__).resolve().parents[1]
 WEIGHT_CANDIDATES = (
     ROOT / "weights" / "wtkit-yolov5s-turbine.pt",
@@ -48,7 +50,9 @@ def _timed(owner: object, name: str, bucket: dict[str, float], key: str) -> None
     setattr(owner, name, wrapper)
 
 
-def phase(perception: str, steps: int, threads: int, weights: str | None, compile: bool = False) -> dict:
+def phase(
+    perception: str, steps: int, threads: int, weights: str | None, compile: bool = False, detector_threads: int = 1
+) -> dict:
     import gymnasium
     import numpy as np
     import torch
@@ -76,7 +80,7 @@ def phase(perception: str, steps: int, threads: int, weights: str | None, compil
     _timed(Simulator, "camera_image" if perception == "oracle" else "render_view", t, "render")
     _timed(perc, "detect_leading_edge", t, "edge")
     env = gymnasium.make("wtkit/TurbineInspection-v0", perception=perception, weights=weights,
-                         config={"detector_compile": compile})
+                         config={"detector_compile": compile, "detector_threads": detector_threads})
     if perception == "yolo":
         _timed(env.unwrapped, "_detect", t, "detector")
     rng = np.random.default_rng(0)
@@ -110,6 +114,7 @@ def phase(perception: str, steps: int, threads: int, weights: str | None, compil
         "threads": threads,
         "weights": weights,
         "detector_compile": compile,
+        "detector_threads": detector_threads,
         "first_reset_s": round(first_reset_s, 2),
     }
     if note:
@@ -126,11 +131,12 @@ def main() -> None:
         "--weights", default=None, help="detector checkpoint for yolo (default: shipped/interim if present)"
     )
     ap.add_argument("--train-run", default=None, help="a finished train-policy run folder (reads summary.json)")
-    ap.add_argument("--phase", choices=["oracle", "yolo", "yolo_compiled"], default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--phase", choices=PHASES, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.phase:
         perception = "oracle" if args.phase == "oracle" else "yolo"
-        result = phase(perception, args.steps, args.threads, args.weights, compile=args.phase == "yolo_compiled")
+        result = phase(perception, args.steps, args.threads, args.weights, compile=args.phase == "yolo_compiled",
+                       detector_threads=2 if args.phase == "yolo_2_threads" else 1)
         print(json.dumps(result))
         return
     weights = args.weights or next((str(p) for p in WEIGHT_CANDIDATES if p.is_file()), None)
@@ -138,7 +144,7 @@ def main() -> None:
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count(), "platform": platform.platform()},
         "loadavg_before": os.getloadavg(),
     }
-    for perception in ("oracle", "yolo", "yolo_compiled"):
+    for perception in PHASES:
         cmd = [
             sys.executable,
             __file__,

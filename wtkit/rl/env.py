@@ -232,7 +232,7 @@ class TurbineInspectionEnv(gymnasium.Env):
         """The detector on one RGB image.
 
         The forward pass runs with ``detector_threads`` torch threads (0: all cores); the process's
-        thread count is restored afterwards (switching measured free of cost).
+        thread count is restored afterwards (switching measured free of cost on an idle machine).
         """
         import torch
 

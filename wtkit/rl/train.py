@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 import io
 import logging
-import os
 import re
 import time
 from collections.abc import Callable
@@ -89,8 +88,7 @@ class TrainConfig:
     torch_threads: int = 1
     """Threads of the DQN's MLP (1 is ~10x faster than 2 on a busy 2-core machine)."""
     detector_threads: int = 0
-    """Torch threads of the detector in each environment (0: the env config's value, or when that is
-    0 too, the CPU cores divided among the environments)."""
+    """Torch threads of the detector in each environment (0: the env config's ``detector_threads``)."""
     plots: bool = True
 
     def __post_init__(self) -> None:
@@ -153,12 +151,12 @@ def _env_factory(rank: int, cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Ca
         from wtkit.rl.baselines import ConstantObservation
         from wtkit.rl.recording import TrajectoryRecorder
 
-        threads = cfg.detector_threads or env_cfg.detector_threads or max(1, (os.cpu_count() or 1) // cfg.n_envs)
+        if cfg.detector_threads:
+            env_cfg_here = dataclasses.replace(env_cfg, detector_threads=cfg.detector_threads)
+        else:
+            env_cfg_here = env_cfg
         env = gymnasium.make(
-            "wtkit/TurbineInspection-v0",
-            perception=cfg.perception,
-            weights=cfg.weights,
-            config=dataclasses.replace(env_cfg, detector_threads=threads),
+            "wtkit/TurbineInspection-v0", perception=cfg.perception, weights=cfg.weights, config=env_cfg_here
         )
         suffix = "" if rank == 0 else f"_{rank}"
         env = TrajectoryRecorder(env, run_dir / f"trajectories{suffix}.jsonl", cfg.trajectory_every)
