@@ -144,11 +144,10 @@ class Detector:
         channels_last: NHWC memory format; None uses it on CPU (measured faster there).
         weights_dir: Cache folder for hub downloads.
         compile: Compile the fused model with ``torch.compile`` (inductor, weights frozen as
-            constants). On CPU this measured ~1.5x faster at 320 (``benchmarks/results/detect.json``)
-            but costs ~30 s on the first call and ~10 s for each new input shape, so it pays off for
-            long runs (RL training, large folders). Outputs differ from eager by float rounding
-            (~1e-4 relative). Needs a C++ compiler; when compilation fails the Detector warns once
-            and runs eagerly.
+            constants). On a 2-core CPU this measured 1.1x faster than eager at batch 1
+            (``benchmarks/results/detect.json``) but costs 15-22 s for the first call of each input
+            shape, so it pays off only for long runs (large folders, videos). Needs a C++ compiler;
+            when compilation fails the Detector warns once and runs eagerly.
     """
 
     def __init__(

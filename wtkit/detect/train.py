@@ -333,7 +333,7 @@ class _Trainer:
         else:
             self.model, self.source = build_model(c, self.names, spec.yaml_path)
         self.model.to(self.device)
-        # NHWC on CPU: oneDNN's convolutions (forward and backward) measured ~1.4x faster at 320
+        # NHWC on CPU: oneDNN's convolutions (forward and backward) measured 1.25-1.5x faster per iteration
         self.channels_last = self.device.type == "cpu"
         if self.channels_last:
             self.model.to(memory_format=torch.channels_last)
