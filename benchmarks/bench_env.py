@@ -29,7 +29,13 @@ import time
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results" / "env.json"
-PHASES = ("oracle", "yolo", "yolo_2_threads", "yolo_compiled")
+#: phase name -> (perception, detector_compile, detector_threads)
+PHASES = {
+    "oracle": ("oracle", False, 1),
+    "yolo": ("yolo", False, 1),
+    "yolo_2_threads": ("yolo", False, 2),
+    "yolo_compiled": ("yolo", True, 1),
+}
 ROOT = Path(__file__).resolve().parents[1]
 WEIGHT_CANDIDATES = (
     ROOT / "weights" / "wtkit-yolov5s-turbine.pt",
@@ -134,9 +140,8 @@ def main() -> None:
     ap.add_argument("--phase", choices=PHASES, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.phase:
-        perception = "oracle" if args.phase == "oracle" else "yolo"
-        result = phase(perception, args.steps, args.threads, args.weights, compile=args.phase == "yolo_compiled",
-                       detector_threads=2 if args.phase == "yolo_2_threads" else 1)
+        perception, compile, detector_threads = PHASES[args.phase]
+        result = phase(perception, args.steps, args.threads, args.weights, compile, detector_threads)
         print(json.dumps(result))
         return
     weights = args.weights or next((str(p) for p in WEIGHT_CANDIDATES if p.is_file()), None)
@@ -144,12 +149,12 @@ def main() -> None:
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count(), "platform": platform.platform()},
         "loadavg_before": os.getloadavg(),
     }
-    for perception in PHASES:
+    for name, (perception, _, _) in PHASES.items():
         cmd = [
             sys.executable,
             __file__,
             "--phase",
-            perception,
+            name,
             "--steps",
             str(args.steps if perception == "oracle" else args.yolo_steps),
             "--threads",
@@ -158,7 +163,7 @@ def main() -> None:
         if perception != "oracle" and weights:
             cmd += ["--weights", weights]
         proc = subprocess.run(cmd, capture_output=True, text=True, check=True)
-        result[perception] = json.loads(proc.stdout.strip().splitlines()[-1])
+        result[name] = json.loads(proc.stdout.strip().splitlines()[-1])
     if args.train_run:
         summary = json.loads((Path(args.train_run) / "summary.json").read_text())
         result["train_policy_run"] = {"run": args.train_run} | summary

@@ -18,6 +18,7 @@ Without ``--data`` a 48-image 640x480 dataset is rendered into a temporary folde
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import platform
 import statistics
@@ -27,6 +28,7 @@ import time
 from pathlib import Path
 
 import torch
+from bench_detect import timed_interleaved  # the round-robin timer (this folder is on sys.path)
 
 from wtkit.data.dataset import YoloDataset, make_loader
 from wtkit.data.yolo import list_images, load_data_yaml
@@ -74,17 +76,17 @@ def bench_compute(imgsz: int, n_freeze: int, batch: int, iters: int, warmup: int
     layouts = {"channels_last": torch.channels_last, "contiguous": torch.contiguous_format}
     setups = {name: _setup(imgsz, n_freeze, batch, fmt) for name, fmt in layouts.items()}
     inputs = {name: x.contiguous(memory_format=fmt) for name, fmt in layouts.items()}
-    times: dict[str, list[float]] = {name: [] for name in layouts}
-    for i in range(warmup + iters):
-        for name, (model, _, loss_fn, opt) in setups.items():
-            t0 = time.perf_counter()
-            opt.zero_grad(set_to_none=True)
-            loss, _ = loss_fn(model(inputs[name]), targets)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), CLIP_NORM)
-            opt.step()
-            if i >= warmup:
-                times[name].append(time.perf_counter() - t0)
+
+    def step(name: str) -> None:
+        model, _, loss_fn, opt = setups[name]
+        opt.zero_grad(set_to_none=True)
+        loss, _ = loss_fn(model(inputs[name]), targets)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), CLIP_NORM)
+        opt.step()
+
+    ms = timed_interleaved({name: functools.partial(step, name) for name in layouts}, warmup, iters)
+    times = {name: [t / 1000 for t in ts] for name, ts in ms.items()}
     out = []
     for name, ts in times.items():
         med = statistics.median(ts)
