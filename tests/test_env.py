@@ -150,3 +150,50 @@ def test_yolo_perception_wiring_with_a_tiny_random_detector(tmp_path):
     env.close()
     torch.set_num_threads(threads)
     assert seen_threads and set(seen_threads) == {2}
+
+
+def _with_missed_frames(env, missed_steps):
+    """Make the perception drop the rotor on the given step numbers (1 = first step)."""
+    import dataclasses
+
+    inner = env.unwrapped
+    perceive = inner._perceive
+    calls = {"n": 0}  # patched after the reset: call 1 is the first step
+
+    def flaky():
+        calls["n"] += 1
+        p = perceive()
+        if calls["n"] in missed_steps:
+            return dataclasses.replace(p, detected=False, confidence=0.0, box=None, closest_m=None, edge=None)
+        return p
+
+    inner._perceive = flaky
+
+
+@pytest.mark.parametrize(
+    ("patience", "missed", "ends_at"),
+    [(1, {2}, 2), (3, {2, 3}, None), (3, {2, 3, 5, 6, 7}, 7), (2, {1, 2}, 2)],
+)
+def test_target_is_lost_after_the_configured_consecutive_misses(patience, missed, ends_at):
+    env = _make(lost_after_steps=patience, max_steps=8, success_termination=False)
+    env.reset(seed=2)
+    _with_missed_frames(env, missed)
+    end = None
+    for step in range(1, 9):
+        obs, r, terminated, truncated, info = env.step(6)  # hover: the rotor stays in view
+        assert info["detected"] == (step not in missed)
+        if step in missed:
+            assert obs[0] == 0.0  # the observation's detected flag
+        if terminated:
+            end = step
+            assert info["lost_target"] and info["reward_terms"]["lost_target"] == -20.0
+            assert info["is_success"] is False
+            break
+        assert not info["lost_target"] and info["reward_terms"]["lost_target"] == 0.0
+    assert end == ends_at
+    env.close()
+
+
+def test_lost_after_steps_must_be_positive():
+    with pytest.raises(ConfigError, match="lost_after_steps"):
+        _make(lost_after_steps=0)

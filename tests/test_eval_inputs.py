@@ -50,12 +50,30 @@ def test_ground_truth_from_dataset(tmp_path: Path) -> None:
     assert gt.paths[0].name == "000001.png" and gt.num_instances == 3
 
 
-def test_duplicate_stems_are_refused(tmp_path: Path) -> None:
+def test_repeated_stems_across_folders_get_path_ids(tmp_path: Path) -> None:
     yaml_file = make_dataset(tmp_path)
-    (tmp_path / "images" / "val" / "sub").mkdir()
-    cv2.imwrite(str(tmp_path / "images" / "val" / "sub" / "000003.jpg"), np.zeros((8, 8, 3), np.uint8))
-    with pytest.raises(DataError, match="share the file stem '000003'"):
-        GroundTruth.from_dataset(load_data_yaml(yaml_file), "val")
+    sub = tmp_path / "images" / "val" / "sub"
+    sub.mkdir()
+    cv2.imwrite(str(sub / "000003.jpg"), np.zeros((8, 8, 3), np.uint8))
+    gt = GroundTruth.from_dataset(load_data_yaml(yaml_file), "val")
+    assert gt.stems == (
+        "images/val/000001",
+        "images/val/000003",
+        "images/val/000010",
+        "images/val/sub/000003",
+    )
+    np.testing.assert_array_equal(gt.sizes[-1], [8, 8])
+    assert gt.num_instances == 3  # the extra image has no label file
+
+
+def test_a_folder_listed_twice_counts_once(tmp_path: Path) -> None:
+    yaml_file = make_dataset(tmp_path)
+    once = GroundTruth.from_dataset(load_data_yaml(yaml_file), "val")
+    text = yaml_file.read_text().replace("val: images/val", "val: [images/val, images/val]")
+    assert text != yaml_file.read_text()
+    yaml_file.write_text(text)
+    twice = GroundTruth.from_dataset(load_data_yaml(yaml_file), "val")
+    assert twice.stems == once.stems == ("000001", "000003", "000010")
 
 
 def test_int_and_string_ids_give_the_same_result(tmp_path: Path) -> None:

@@ -7,12 +7,15 @@ or no file, never a truncated one.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import os
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
+
+_TMP_COUNTER = itertools.count()
 
 
 def _umask() -> int:
@@ -70,8 +73,35 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes, fsync: bool = True)
 
     ``fsync=False`` skips flushing to disk before the rename: still atomic for a killed process
     (the data is in the OS page cache), not for a machine crash; much faster for many small files.
+    The temporary file is named from the process id and a counter and written with bare system
+    calls (one small file costs ~0.1 ms instead of ~0.4 ms through ``tempfile``); a name left
+    behind by an earlier process with the same id falls back to ``tempfile``.
     """
-    return _atomic(Path(path), lambda fh: fh.write(data), fsync=fsync)
+    path = Path(path)
+    view = memoryview(data)  # TypeError for non-bytes before anything is created
+    tmp = os.path.join(path.parent, f".{path.name}.{os.getpid()}-{next(_TMP_COUNTER)}.tmp")
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0)
+    try:
+        fd = os.open(tmp, flags, 0o666)  # the umask applies, as for a plain open()
+    except FileNotFoundError:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(tmp, flags, 0o666)
+    except FileExistsError:
+        return _atomic(path, lambda fh: fh.write(view), fsync=fsync)
+    try:
+        try:
+            while view:
+                view = view[os.write(fd, view) :]
+            if fsync:
+                os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return path
 
 
 def atomic_write_text(path: str | os.PathLike, text: str, fsync: bool = True) -> Path:

@@ -117,7 +117,12 @@ class GroundTruth:
 
         Raises:
             DataError: a missing split, a malformed label line (``file:line``), an unreadable image,
-                or two images with the same file stem.
+                or the same image listed twice.
+
+        Image ids are the file stems (YOLOv5's convention, what prediction files refer to). When the
+        split joins folders whose stems repeat (for example two ``gen-data`` datasets, both numbered
+        from 000000), every image of the split is identified by its path relative to the dataset
+        root instead, without the suffix (``close/images/val/000113``).
         """
         paths = list_images(spec, split)
         sizes_list = []
@@ -126,7 +131,8 @@ class GroundTruth:
             if progress is not None and (k % 256 == 255 or k == len(paths) - 1):
                 progress(k + 1, len(paths))
         labels = read_label_files([label_path(p) for p in paths], spec.nc)
-        items = [(p.stem, w, h, lb) for p, (w, h), lb in zip(paths, sizes_list, labels, strict=True)]
+        ids = _image_ids(paths, spec.root)
+        items = [(s, w, h, lb) for s, (w, h), lb in zip(ids, sizes_list, labels, strict=True)]
         order = sorted(range(len(items)), key=lambda i: items[i][0])
         stems = tuple(items[i][0] for i in order)
         _check_unique(stems, [paths[i] for i in order])
@@ -171,12 +177,28 @@ class GroundTruth:
         return {s: i for i, s in enumerate(self.stems)}
 
 
+def _image_ids(paths: list[Path], root: Path) -> list[str]:
+    """File stems, or root-relative paths without suffix when two stems of the list are equal."""
+    stems = [p.stem for p in paths]
+    if len(set(stems)) == len(stems):
+        return stems
+    out = []
+    for p in paths:
+        q = p.with_suffix("")
+        try:
+            q = q.relative_to(root)
+        except ValueError:  # a folder outside the root: its absolute path
+            pass
+        out.append(q.as_posix())
+    return out
+
+
 def _check_unique(stems: list[str] | tuple[str, ...], paths: list) -> None:
     seen: dict[str, object] = {}
     for s, p in zip(stems, paths, strict=True):
         if s in seen:
             a, b = seen[s] or s, p or s
-            raise DataError(f"two images share the file stem '{s}' ({a}, {b}); image ids must be unique")
+            raise DataError(f"two images have the id '{s}' ({a}, {b}); each image must be listed once")
         seen[s] = p
 
 
@@ -284,7 +306,9 @@ class Predictions:
 
         ``image_id`` is the image file stem; an integer ``n`` means the stem ``str(n)``, or, when no
         such stem exists, the one numeric stem equal to ``n`` (``000003`` for 3, as YOLOv5 writes
-        ids). ``category_id`` is the class index. ``bbox`` is in pixels of the original image.
+        ids). In a split whose folders repeat stems the ids are root-relative paths (see
+        :meth:`GroundTruth.from_dataset`). ``category_id`` is the class index. ``bbox`` is in
+        pixels of the original image.
 
         Args:
             path: the JSON file.

@@ -180,6 +180,10 @@ class EnvConfig:
     """Set-points are clamped above this altitude."""
     standoff_range_m: tuple[float, float] = (12.0, 30.0)
     """Hub distances that count as the inspection stand-off (success requires one)."""
+    lost_after_steps: int = 1
+    """Consecutive steps without a rotor detection that end the episode (terminated, target lost).
+    1: the first missed frame, as in the paper. Larger values tolerate a detector's short drop-outs:
+    the observation of a missed step says "not detected" (box fields zero) and the policy may react."""
     success_termination: bool = True
     """End the episode (terminated, success) as soon as the inspection pose is reached. False: fly on
     to the step cap and judge success on the last step (the pose must then be held)."""
@@ -215,6 +219,7 @@ class EnvConfig:
         check_value("step_m", self.step_m, 0.1)
         check_value("action_duration_s", self.action_duration_s, 0.05)
         check_value("max_steps", self.max_steps, 1)
+        check_value("lost_after_steps", self.lost_after_steps, 1)
         check_range("start_distance_m", self.start_distance_m, 1.0)
         check_range("start_bearing_deg", self.start_bearing_deg, -90.0, 90.0)
         check_range("start_height_offset_m", self.start_height_offset_m)

@@ -97,7 +97,8 @@ class TurbineInspectionEnv(gymnasium.Env):
     frame does not show the rotor, or that start within 30 m of it, are redrawn.
 
     ## Episode End
-    ``terminated`` on a collision with the turbine, when the rotor is no longer detected, or
+    ``terminated`` on a collision with the turbine, when the rotor is no longer detected
+    (``lost_after_steps`` consecutive steps without a detection, default 1), or
     (``success_termination``, default) when the inspection pose is reached; ``truncated``
     after ``max_steps`` (30) steps. The inspection pose: D inside ``standoff_range_m``
     (12-30 m), rotor detected and the leading-edge midpoint inside the optimal region;
@@ -313,11 +314,13 @@ class TurbineInspectionEnv(gymnasium.Env):
         self._home = pos
         self._home_yaw = yaw
         self._step = 0
+        self._missed = 0 if percept.detected else 1
         self._percept = percept
         self._distance_m = self._distance()
         self._seed_info = (self._seed_base, episode)
         obs = encode_observation(percept, self.drone.kinematics(), self._home, self._home_yaw, 0, self._scales)
-        return obs, self._info(percept, {}, collided=False, lost=not percept.detected, success=False, end=False)
+        lost = self._missed >= self.cfg.lost_after_steps
+        return obs, self._info(percept, {}, collided=False, lost=lost, success=False, end=False)
 
     def _at_inspection_pose(self, p: Percept, distance_m: float) -> bool:
         lo, hi = self.cfg.standoff_range_m
@@ -346,7 +349,8 @@ class TurbineInspectionEnv(gymnasium.Env):
         percept = self._perceive()
         prev = self._distance_m
         self._distance_m = self._distance()
-        lost = not percept.detected
+        self._missed = 0 if percept.detected else self._missed + 1
+        lost = self._missed >= cfg.lost_after_steps
         at_pose = self._at_inspection_pose(percept, self._distance_m)
         reward, terms = step_reward(
             StepInputs(
@@ -385,6 +389,7 @@ class TurbineInspectionEnv(gymnasium.Env):
             "edge": None if p.edge is None else tuple(p.edge),
             "collided": bool(collided),
             "lost_target": bool(lost),
+            "detected": bool(p.detected),
             "at_inspection_pose": self._at_inspection_pose(p, self._distance_m),
             "episode_seed": self._seed_info,
             "step": self._step,
