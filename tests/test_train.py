@@ -185,6 +185,30 @@ def test_overfit_eight_images(tiny, one_thread):
     assert out.metrics["map50"] >= 0.9, out.result.to_json()["yolo"]
 
 
+def test_validation_of_folders_with_repeating_stems(tiny, tmp_path, one_thread):
+    """Two datasets numbered alike (two gen-data runs) in one split: validation scores all images once."""
+    import shutil
+
+    spec = load_data_yaml(tiny)
+    shutil.copytree(spec.root, tmp_path / "copy")
+    data = tmp_path / "mixed.yaml"
+    data.write_text(f"path: {tmp_path}\ntrain: [{spec.root}/images/train, copy/images/train]\n"
+                    f"val: [{spec.root}/images/train, copy/images/train]\nnames: [rotor, blade, tower]\n")
+    mixed = load_data_yaml(data)
+    images = list_images(mixed, "val")
+    assert len(images) == 16 and len({p.stem for p in images}) == 8
+    val_ds = YoloDataset(images, 3, 160, augment=False, rect=True, batch_size=8, workers=1)
+    torch.manual_seed(0)
+    model = YOLOv5("n", nc=3, names=list(mixed.names))
+    out = validate(model, make_loader(val_ds, 8, 0), mixed.names, torch.device("cpu"))
+    single = YoloDataset(list_images(spec, "train"), 3, 160, augment=False, rect=True, batch_size=8, workers=1)
+    assert out.result.images == 16 and out.result.instances == 2 * sum(len(lb) for lb in single.labels)
+    # one epoch of training on the mixed split validates without error and writes its row
+    train_detector(_cfg(data, tmp_path, epochs=1))
+    rows = (tmp_path / "runs" / "t" / "results.csv").read_text().strip().splitlines()
+    assert len(rows) == 2
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -10,14 +10,13 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
 from wtkit.data.dataset import SampleInfo, YoloDataset
-from wtkit.eval.inputs import GroundTruth, Predictions
+from wtkit.eval.inputs import GroundTruth, Predictions, image_ids
 from wtkit.eval.metrics import EvalResult, evaluate
 
 
@@ -48,7 +47,8 @@ class ValOutput:
 def ground_truth(dataset: YoloDataset) -> GroundTruth:
     """The dataset's labels as evaluation ground truth (xyxy pixels of the original images)."""
     items = []
-    for path, lb, (w, h) in zip(dataset.images, dataset.labels, dataset.sizes, strict=True):
+    ids = image_ids(dataset.images)
+    for image_id, lb, (w, h) in zip(ids, dataset.labels, dataset.sizes, strict=True):
         xyxy = np.empty((len(lb), 4), np.float64)
         xyxy[:, 0] = (lb[:, 1] - lb[:, 3] / 2) * w
         xyxy[:, 1] = (lb[:, 2] - lb[:, 4] / 2) * h
@@ -56,7 +56,7 @@ def ground_truth(dataset: YoloDataset) -> GroundTruth:
         xyxy[:, 3] = (lb[:, 2] + lb[:, 4] / 2) * h
         xyxy[:, 0::2] = xyxy[:, 0::2].clip(0, w)
         xyxy[:, 1::2] = xyxy[:, 1::2].clip(0, h)
-        items.append((path.stem, w, h, xyxy, lb[:, 0].astype(np.int64)))
+        items.append((image_id, w, h, xyxy, lb[:, 0].astype(np.int64)))
     return GroundTruth.from_arrays(items)
 
 
@@ -101,6 +101,7 @@ def validate(
     model.eval()
     if gt is None:
         gt = ground_truth(loader.dataset)
+    id_of = dict(zip(map(str, loader.dataset.images), image_ids(loader.dataset.images), strict=True))
     per_image: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     loss_sum = torch.zeros(3)
     n_batches = 0
@@ -113,8 +114,7 @@ def validate(
             loss_sum += loss_fn([r.float() for r in raw], targets.to(device))[1].cpu()
         dets = nms(decoded.float(), conf_thres=conf, iou_thres=iou, multi_label=True, max_det=max_det)
         for det, info in zip(dets, infos, strict=True):
-            stem = Path(info.path).stem
-            per_image[stem] = (to_original(det, info), det[:, 4].double().cpu().numpy(),
+            per_image[id_of[str(info.path)]] = (to_original(det, info), det[:, 4].double().cpu().numpy(),
                                det[:, 5].long().cpu().numpy())
         if first is None:
             first = (images, [d.cpu() for d in dets])

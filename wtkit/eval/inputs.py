@@ -13,7 +13,7 @@ import json
 import logging
 import math
 import os
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -131,7 +131,7 @@ class GroundTruth:
             if progress is not None and (k % 256 == 255 or k == len(paths) - 1):
                 progress(k + 1, len(paths))
         labels = read_label_files([label_path(p) for p in paths], spec.nc)
-        ids = _image_ids(paths, spec.root)
+        ids = image_ids(paths, spec.root)
         items = [(s, w, h, lb) for s, (w, h), lb in zip(ids, sizes_list, labels, strict=True)]
         order = sorted(range(len(items)), key=lambda i: items[i][0])
         stems = tuple(items[i][0] for i in order)
@@ -177,11 +177,16 @@ class GroundTruth:
         return {s: i for i, s in enumerate(self.stems)}
 
 
-def _image_ids(paths: list[Path], root: Path) -> list[str]:
-    """File stems, or root-relative paths without suffix when two stems of the list are equal."""
+def image_ids(paths: Sequence[str | os.PathLike], root: str | os.PathLike | None = None) -> list[str]:
+    """Image ids of a split: the file stems, or, when two stems are equal, every path relative to
+    ``root`` (default: the images' common folder) without the suffix."""
+    paths = [Path(p) for p in paths]
     stems = [p.stem for p in paths]
     if len(set(stems)) == len(stems):
         return stems
+    if root is None:
+        root = os.path.commonpath([str(p.parent) for p in paths])
+    root = Path(root)
     out = []
     for p in paths:
         q = p.with_suffix("")
