@@ -76,6 +76,38 @@ def test_resume_continues_from_the_checkpoint(run):
     assert 750 <= more.timesteps < 754 and more.run_dir == result.run_dir  # DQN collects train_freq steps at a time
 
 
+def test_init_from_copies_the_q_network(run, tmp_path):
+    import dataclasses
+
+    import torch
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    from wtkit.config import replace
+    from wtkit.errors import ConfigError
+    from wtkit.rl.train import train_policy
+
+    cfg, result, _ = run
+    trained = result.run_dir / "last_model.zip"  # 250 steps of updates after learning_starts
+    # fewer steps than learning_starts: no update, so the new run's network is the copied one
+    warm = replace(cfg, steps=40, project=str(tmp_path), name="warm", init_from=str(trained),
+                   exploration_initial_eps=0.1, eval_every=0, plots=False)
+    out = train_policy(warm)
+    _, src, _ = load_from_zip_file(str(trained), device="cpu", load_data=False)
+    _, dst, _ = load_from_zip_file(str(out.model_path), device="cpu", load_data=False)
+    assert src["policy"].keys() == dst["policy"].keys()
+    for k in src["policy"]:
+        assert torch.equal(src["policy"][k], dst["policy"][k]), k
+    cold = train_policy(dataclasses.replace(warm, name="cold", init_from=None))
+    _, other, _ = load_from_zip_file(str(cold.model_path), device="cpu", load_data=False)
+    assert not all(torch.equal(src["policy"][k], other["policy"][k]) for k in src["policy"])
+    bad = tmp_path / "bad.zip"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(ConfigError, match="init_from: cannot read"):
+        train_policy(replace(warm, name="bad", init_from=str(bad)))
+    with pytest.raises(ConfigError, match="init_from: .*file not found"):
+        replace(warm, init_from=str(tmp_path / "missing.zip"))
+
+
 def test_evaluation_table_same_episodes_for_every_policy(run):
     from wtkit.rl.evaluate import EvalConfig, evaluate_policies
 

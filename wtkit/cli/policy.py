@@ -41,6 +41,18 @@ def train_policy(
     constant_obs: Annotated[
         bool, typer.Option("--constant-obs", help="Feed the DQN zeros (the authors' code's behaviour, for comparison).")
     ] = False,
+    init_from: Annotated[
+        Path | None,
+        typer.Option(
+            "--init-from",
+            exists=True,
+            dir_okay=False,
+            help="Start from the Q-network of this model.zip (e.g. an oracle policy, fine-tuned with yolo).",
+        ),
+    ] = None,
+    initial_eps: Annotated[
+        float, typer.Option("--initial-eps", help="Exploration epsilon at step 0 (decays to 0.01 at half the steps).")
+    ] = 1.0,
     plots: Annotated[bool, typer.Option(help="Write the paper's figures (4-7) for this run.")] = True,
 ) -> None:
     """Train a stable-baselines3 DQN (MlpPolicy) that observes the detector's output."""
@@ -61,6 +73,8 @@ def train_policy(
         device=device,
         resume=resume,
         constant_obs=constant_obs,
+        init_from=str(init_from) if init_from else None,
+        exploration_initial_eps=initial_eps,
         plots=plots,
     )
     columns = (

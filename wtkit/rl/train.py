@@ -56,6 +56,10 @@ class TrainConfig:
     """Continue from the newest checkpoint of the run folder."""
     constant_obs: bool = False
     """Feed the DQN zeros instead of the observation (the authors' code's behaviour, for comparison)."""
+    init_from: str | None = None
+    """A train-policy ``model.zip`` whose Q-network starts this run (for example an oracle-perception
+    policy trained further with yolo perception); only its network weights are read (no pickled
+    objects), the schedule, replay buffer and exploration of this run start fresh."""
     learning_rate: float = 5e-4
     """Authors: 2.5e-4. Doubled: 15 000 steps are few and the small MLP trains stably at 5e-4."""
     buffer_size: int = 100_000
@@ -103,6 +107,9 @@ class TrainConfig:
             raise ConfigError(f"weights: {self.weights}: file not found")
         if self.env_config is not None and not Path(self.env_config).is_file():
             raise ConfigError(f"config: {self.env_config}: file not found")
+        if self.init_from is not None and not Path(self.init_from).is_file():
+            raise ConfigError(f"init_from: {self.init_from}: file not found")
+        check_value("exploration_initial_eps", self.exploration_initial_eps, 0.0, 1.0)
         check_value("exploration_final_eps", self.exploration_final_eps, 0.0, 1.0)
         check_value("exploration_fraction", self.exploration_fraction, 0.0, 1.0)
 
@@ -241,6 +248,30 @@ def _progress_callback(progress: Callable[[int, int, float], None], total: int) 
     return _Progress()
 
 
+def _load_q_network(model: Any, path: str, device: str) -> None:
+    """Copy the Q-network (and its target) of the model.zip ``path`` into ``model``.
+
+    Only the archive's ``policy.pth`` is read, with ``torch.load(weights_only=True)``.
+    """
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    try:
+        _, params, _ = load_from_zip_file(path, device=device, load_data=False)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"init_from: cannot read {path} as a train-policy model.zip ({exc})") from None
+    state = params.get("policy")
+    if state is None:
+        raise ConfigError(f"init_from: {path} holds no policy weights (policy.pth)")
+    own = model.policy.state_dict()
+    bad = sorted(k for k in own if k not in state or tuple(state[k].shape) != tuple(own[k].shape))
+    if bad:
+        raise ConfigError(
+            f"init_from: {path} does not fit this run's network ({bad[0]}: expected "
+            f"{tuple(own[bad[0]].shape)}, found {tuple(state[bad[0]].shape) if bad[0] in state else 'nothing'})"
+        )
+    model.policy.load_state_dict({k: state[k] for k in own})
+
+
 def train_policy(cfg: TrainConfig, progress: Callable[[int, int, float], None] | None = None) -> TrainResult:
     """Train a DQN on ``wtkit/TurbineInspection-v0`` and write the run folder.
 
@@ -320,6 +351,8 @@ def train_policy(cfg: TrainConfig, progress: Callable[[int, int, float], None] |
                 device=device,
                 verbose=0,
             )
+            if cfg.init_from is not None:
+                _load_q_network(model, cfg.init_from, device)
         callbacks = [
             CheckpointCallback(
                 save_freq=max(1, cfg.checkpoint_every // cfg.n_envs),
