@@ -218,15 +218,15 @@ def plot_evaluation(result: dict[str, Any], out_dir: Path, max_paths: int = 25) 
     """Success/failure bars of every policy and top-down paths of the first episodes of each."""
     out_dir = Path(out_dir)
     stats = result["stats"]
-    fig = _figure(figsize=(6.4, 3.6))
-    ax = fig.add_subplot(111)
     names = [s["name"] for s in stats]
+    fig = _figure(figsize=(max(6.4, 1.5 * len(names)), 3.6))
+    ax = fig.add_subplot(111)
     x = np.arange(len(names))
     n = np.array([max(1, s["episodes"]) for s in stats], dtype=float)
     ax.bar(x - 0.25, [s["success_rate"] for s in stats], 0.25, label="success", color="tab:green")
     ax.bar(x, np.array([s["collisions"] for s in stats]) / n, 0.25, label="collision", color="tab:red")
     ax.bar(x + 0.25, np.array([s["target_losses"] for s in stats]) / n, 0.25, label="target lost", color="tab:orange")
-    ax.set_xticks(x, names)
+    ax.set_xticks(x, [n.replace("_", " ") for n in names], fontsize=8)
     ax.set_ylim(0, 1)
     ax.set_ylabel("fraction of episodes")
     ax.legend(fontsize=8)
