@@ -44,10 +44,13 @@ class ValOutput:
                 "fitness": self.result.fitness}
 
 
-def ground_truth(dataset: YoloDataset) -> GroundTruth:
-    """The dataset's labels as evaluation ground truth (xyxy pixels of the original images)."""
+def ground_truth(dataset: YoloDataset, ids: Sequence[str] | None = None) -> GroundTruth:
+    """The dataset's labels as evaluation ground truth (xyxy pixels of the original images).
+
+    ``ids``: the images' ids (default :func:`~wtkit.eval.inputs.image_ids` of ``dataset.images``).
+    """
     items = []
-    ids = image_ids(dataset.images)
+    ids = image_ids(dataset.images) if ids is None else ids
     for image_id, lb, (w, h) in zip(ids, dataset.labels, dataset.sizes, strict=True):
         xyxy = np.empty((len(lb), 4), np.float64)
         xyxy[:, 0] = (lb[:, 1] - lb[:, 3] / 2) * w
@@ -99,9 +102,10 @@ def validate(
 
     t0 = time.perf_counter()
     model.eval()
+    ids = image_ids(loader.dataset.images)
     if gt is None:
-        gt = ground_truth(loader.dataset)
-    id_of = dict(zip(map(str, loader.dataset.images), image_ids(loader.dataset.images), strict=True))
+        gt = ground_truth(loader.dataset, ids)
+    id_of = dict(zip(map(str, loader.dataset.images), ids, strict=True))
     per_image: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     loss_sum = torch.zeros(3)
     n_batches = 0
