@@ -24,25 +24,33 @@ def _umask() -> int:
     return mask
 
 
-def _atomic(path: Path, writer: Callable[[IO[bytes]], None], fsync: bool = True) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+_TEMP_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0)
+
+
+def _open_temp(path: Path) -> tuple[int, str]:
+    """A new temporary file beside ``path`` (its folder created if needed): ``(fd, name)``.
+
+    Named from the process id and a counter and opened with one system call, with the permissions
+    of a plain ``open()`` (the umask applies); ~0.1 ms instead of ~0.4 ms through ``tempfile``. A
+    name left behind by an earlier process with the same id falls back to ``tempfile.mkstemp``.
+    """
+    tmp = os.path.join(path.parent, f".{path.name}.{os.getpid()}-{next(_TMP_COUNTER)}.tmp")
     try:
-        os.fchmod(fd, 0o666 & ~_umask())  # the permissions of a plain open(), not mkstemp's 0600
-        with os.fdopen(fd, "wb") as fh:
-            writer(fh)
-            fh.flush()
-            if fsync:
-                os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
         try:
-            os.unlink(tmp)
+            return os.open(tmp, _TEMP_FLAGS, 0o666), tmp
         except FileNotFoundError:
-            pass
-        raise
-    return path
+            path.parent.mkdir(parents=True, exist_ok=True)
+            return os.open(tmp, _TEMP_FLAGS, 0o666), tmp
+    except FileExistsError:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.fchmod(fd, 0o666 & ~_umask())  # the permissions of a plain open(), not mkstemp's 0600
+        return fd, tmp
+
+
+def _atomic(path: Path, writer: Callable[[IO[bytes]], None], fsync: bool = True) -> Path:
+    with atomic_open(path, fsync=fsync) as fh:
+        writer(fh)
+    return Path(path)
 
 
 @contextlib.contextmanager
@@ -52,10 +60,8 @@ def atomic_open(path: str | os.PathLike, fsync: bool = True) -> Iterator[IO[byte
     For outputs too large to build in memory (written in pieces); on an error the target is untouched.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = _open_temp(path)
     try:
-        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as fh:
             yield fh
             fh.flush()
@@ -73,35 +79,9 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes, fsync: bool = True)
 
     ``fsync=False`` skips flushing to disk before the rename: still atomic for a killed process
     (the data is in the OS page cache), not for a machine crash; much faster for many small files.
-    The temporary file is named from the process id and a counter and written with bare system
-    calls (one small file costs ~0.1 ms instead of ~0.4 ms through ``tempfile``); a name left
-    behind by an earlier process with the same id falls back to ``tempfile``.
     """
-    path = Path(path)
     view = memoryview(data)  # TypeError for non-bytes before anything is created
-    tmp = os.path.join(path.parent, f".{path.name}.{os.getpid()}-{next(_TMP_COUNTER)}.tmp")
-    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0)
-    try:
-        fd = os.open(tmp, flags, 0o666)  # the umask applies, as for a plain open()
-    except FileNotFoundError:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(tmp, flags, 0o666)
-    except FileExistsError:
-        return _atomic(path, lambda fh: fh.write(view), fsync=fsync)
-    try:
-        try:
-            while view:
-                view = view[os.write(fd, view) :]
-            if fsync:
-                os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
+    return _atomic(Path(path), lambda fh: fh.write(view), fsync=fsync)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str, fsync: bool = True) -> Path:
