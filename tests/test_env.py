@@ -197,3 +197,71 @@ def test_target_is_lost_after_the_configured_consecutive_misses(patience, missed
 def test_lost_after_steps_must_be_positive():
     with pytest.raises(ConfigError, match="lost_after_steps"):
         _make(lost_after_steps=0)
+
+
+class _TargetAndDistractor:
+    """A stand-in detector: the episode turbine's rotor box (from the segmentation mask) and a small
+    box of a 'background turbine'; after the reset the distractor scores higher than the target."""
+
+    def __init__(self):
+        self.env = None
+        self.after_reset = False
+        self.distractor = None
+
+    def predict(self, images, channels="rgb"):
+        from types import SimpleNamespace
+
+        from wtkit.rl.perception import mask_box
+
+        inner = self.env.unwrapped
+        w, h = inner.cfg.width, inner.cfg.height
+        _, mask = inner._oracle_view(inner._camera(w, h))
+        target = mask_box(mask)
+        rows, conf = [], []
+        if target is not None:
+            cx = (target[0] + target[2]) / 2
+            x0 = 2.0 if cx > w / 2 else w - 14.0
+            self.distractor = (x0, 2.0, x0 + 12.0, 14.0)
+            rows += [target, self.distractor]
+            conf += [0.15, 0.9] if self.after_reset else [0.8, 0.5]
+        return [
+            SimpleNamespace(
+                xyxy=np.asarray(rows, np.float32).reshape(-1, 4),
+                conf=np.asarray(conf, np.float32),
+                cls=np.zeros(len(rows), np.int64),
+            )
+        ]
+
+
+@pytest.mark.parametrize("track", [True, False])
+def test_yolo_perception_tracks_the_episode_turbine_not_the_most_confident_box(track):
+    from wtkit.rl.perception import mask_box
+
+    fake = _TargetAndDistractor()
+    env = gymnasium.make(
+        ENV_ID, perception="yolo", detector=fake, config={**SMALL, "track_target": track, "max_steps": 6}
+    )
+    fake.env = env
+    env.reset(seed=3)
+    fake.after_reset = True
+    inner = env.unwrapped
+    checked = 0
+    for action in (2, 2, 4, 3, 6):  # yaw right twice, up, yaw left, hover: the box moves in the image
+        obs, r, terminated, truncated, info = env.step(action)
+        _, mask = inner._oracle_view(inner._camera(inner.cfg.width, inner.cfg.height))
+        target = mask_box(mask)
+        if target is None or terminated or truncated:
+            break
+        if track:
+            assert info["box"] == pytest.approx(target)
+            assert obs[1] == pytest.approx(0.15)  # the target's own (low) confidence
+        else:
+            assert info["box"] == pytest.approx(fake.distractor)
+        checked += 1
+    assert checked >= 4
+    env.close()
+
+
+def test_track_conf_above_detector_conf_is_refused():
+    with pytest.raises(ConfigError, match="track_conf: 0.3 is above detector_conf 0.25"):
+        _make(track_conf=0.3)

@@ -12,7 +12,9 @@ from wtkit.rl.config import EdgeConfig
 from wtkit.rl.observation import OBS_DIM, Kinematics, ObsScales, encode_observation
 from wtkit.rl.perception import (
     Percept,
+    RotorTracker,
     best_rotor_detection,
+    box_iou,
     closest_in_box,
     detect_leading_edge,
     downsample_depth,
@@ -101,6 +103,69 @@ def test_best_rotor_detection_picks_most_confident_rotor():
     assert box == (5.0, 5.0, 20.0, 20.0) and c == pytest.approx(0.9)
     assert best_rotor_detection(xyxy[:0], conf[:0], cls[:0]) is None
     assert best_rotor_detection(xyxy[2:], conf[2:], cls[2:]) is None
+
+
+def _dets(*rows):
+    """Detections from (x0, y0, x1, y1, conf, cls) rows."""
+    a = np.array(rows, dtype=np.float32).reshape(-1, 6)
+    return a[:, :4], a[:, 4], a[:, 5].astype(int)
+
+
+def test_box_iou_values():
+    assert box_iou((0, 0, 10, 10), (0, 0, 10, 10)) == pytest.approx(1.0)
+    assert box_iou((0, 0, 10, 10), (5, 0, 15, 10)) == pytest.approx(50 / 150)
+    assert box_iou((0, 0, 10, 10), (10, 0, 20, 10)) == 0.0
+
+
+def test_tracker_acquires_the_most_confident_rotor_and_ignores_other_classes():
+    t = RotorTracker(acquire_conf=0.25, keep_conf=0.1, min_iou=0.1, focal_px=160.0)
+    assert t.update(*_dets((0, 0, 50, 50, 0.2, 0), (60, 60, 90, 90, 0.99, 1))) is None  # too weak / a blade
+    assert t.box is None and t.misses == 1
+    box, conf = t.update(*_dets((0, 0, 50, 50, 0.4, 0), (100, 100, 140, 140, 0.7, 0)))
+    assert box == (100.0, 100.0, 140.0, 140.0) and conf == pytest.approx(0.7)
+    assert t.misses == 0
+
+
+def test_tracker_keeps_the_target_when_a_background_turbine_scores_higher():
+    t = RotorTracker(acquire_conf=0.25, keep_conf=0.1, min_iou=0.1, focal_px=160.0)
+    t.update(*_dets((100, 60, 220, 180, 0.8, 0), (250, 100, 270, 120, 0.5, 0)))
+    # next frame: the target is weak (0.15 < acquire, >= keep), the distractor strong
+    box, conf = t.update(*_dets((250, 100, 270, 120, 0.9, 0), (104, 58, 226, 184, 0.15, 0)))
+    assert box == (104.0, 58.0, 226.0, 184.0) and conf == pytest.approx(0.15)
+    # below keep_conf the target is missed, and the distractor is still not taken
+    assert t.update(*_dets((250, 100, 270, 120, 0.9, 0), (104, 58, 226, 184, 0.05, 0))) is None
+    assert t.misses == 1
+
+
+def test_tracker_predicts_the_box_from_the_drones_turn_and_climb():
+    f = 160.0
+    t = RotorTracker(acquire_conf=0.25, keep_conf=0.1, min_iou=0.1, focal_px=f)
+    t.update(*_dets((150, 110, 170, 130, 0.9, 0)))  # a distant 20 px rotor
+    t.set_depth(100.0)
+    yaw = math.radians(10.0)  # a turn to the left moves the scene right by f tan(10 deg) = 28.2 px
+    assert t.predicted(yaw, 0.0) == pytest.approx((150 + f * math.tan(yaw), 110, 170 + f * math.tan(yaw), 130))
+    assert t.predicted(0.0, 8.0) == pytest.approx((150, 110 + f * 8 / 100, 170, 130 + f * 8 / 100))
+    moved = (150 + 28.2, 110, 170 + 28.2, 130, 0.6, 0)
+    # without the ego-motion the 20 px box no longer overlaps its old place: a miss
+    untracked = RotorTracker(acquire_conf=0.25, keep_conf=0.1, min_iou=0.1, focal_px=f)
+    untracked.update(*_dets((150, 110, 170, 130, 0.9, 0)))
+    assert untracked.update(*_dets(moved)) is None
+    box, _ = t.update(*_dets(moved), yaw_change_rad=yaw)
+    assert box == pytest.approx(moved[:4], abs=1e-4)
+
+
+def test_tracker_coasts_through_a_miss_and_reassociates():
+    t = RotorTracker(acquire_conf=0.25, keep_conf=0.1, min_iou=0.1, focal_px=160.0)
+    t.update(*_dets((100, 100, 140, 140, 0.9, 0)))
+    yaw = math.radians(5.0)
+    assert t.update(*_dets(), yaw_change_rad=yaw) is None  # nothing detected
+    assert t.misses == 1
+    dx = 160.0 * math.tan(yaw)
+    assert t.box == pytest.approx((100 + dx, 100, 140 + dx, 140))  # coasting on the prediction
+    box, _ = t.update(*_dets((100 + 2 * dx, 100, 140 + 2 * dx, 140, 0.3, 0)), yaw_change_rad=yaw)
+    assert box[0] == pytest.approx(100 + 2 * dx, abs=1e-4) and t.misses == 0
+    t.reset()
+    assert t.box is None and t.misses == 0
 
 
 def test_perceive_crops_depth_to_box():

@@ -164,6 +164,21 @@ def test_eval_policy_cli_writes_the_table_json(run, tmp_path):
     assert data["perception"] == "oracle" and len(data["episodes"]["dqn"]) == 1
 
 
+def test_eval_compare_policy_flies_the_same_episodes(run, tmp_path):
+    _, result, _ = run
+    out = tmp_path / "eval.json"
+    model = str(result.model_path)
+    args = ["eval", "--policy", model, "--compare-policy", model, "--episodes", "2", "--json-out", str(out)]
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 0, r.output
+    data = json.loads(out.read_text())
+    run_name = result.model_path.parent.name
+    assert [s["name"] for s in data["stats"]] == ["dqn", run_name, "scripted", "random"]
+    # the same deterministic model on the same episodes: identical flights
+    assert data["episodes"][run_name] == data["episodes"]["dqn"]
+    assert run_name in r.output
+
+
 def test_cli_errors_are_one_line(tmp_path):
     r = CliRunner().invoke(app, ["train-policy", "--perception", "yolo", "--project", str(tmp_path)])
     assert r.exit_code == 2

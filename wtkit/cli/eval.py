@@ -71,12 +71,24 @@ def eval_command(
             dir_okay=False,
         ),
     ] = None,
+    compare_policy: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--compare-policy",
+            help="Another train-policy model.zip flown in the same environment and episodes, named by its run "
+            "folder (--policy; repeatable).",
+            exists=True,
+            dir_okay=False,
+        ),
+    ] = None,
 ) -> None:
     """Evaluate detections on a labelled dataset split ([bold]--map[/]) or a DQN policy ([bold]--policy[/])."""
     if policy is not None:
         from wtkit.cli.policy import eval_policy_command
 
-        eval_policy_command(policy, episodes, perception, weights, seed, constant_policy, json_out, plots, device)
+        eval_policy_command(
+            policy, episodes, perception, weights, seed, constant_policy, json_out, plots, device, compare_policy or []
+        )
         return
     # One command, one mode flag per kind of evaluation; a policy mode adds its own option and branch.
     if not map_mode:

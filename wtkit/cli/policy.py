@@ -114,8 +114,9 @@ def eval_policy_command(
     json_out: Path | None,
     plots: Path | None,
     device: str,
+    compare_policies: list[Path] | tuple[Path, ...] = (),
 ) -> None:
-    """The ``wtkit eval --policy`` mode: DQN vs constant-observation DQN, scripted and random policies."""
+    """The ``wtkit eval --policy`` mode: DQN vs other DQNs, the constant-observation DQN, scripted and random."""
     from wtkit.fsio import atomic_write_json
     from wtkit.rl.evaluate import EvalConfig, evaluate_policies
 
@@ -128,6 +129,7 @@ def eval_policy_command(
         weights=weights,
         seed=seed,
         constant_policy=str(constant_policy) if constant_policy else None,
+        compare_policies=tuple(str(q) for q in compare_policies),
         device="cpu" if device == "auto" else device,
     )
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())

@@ -191,6 +191,16 @@ class EnvConfig:
     """Apply the scene's camera effects (noise, blur, exposure) to the RGB image (yolo mode)."""
     detector_imgsz: int = 320
     detector_conf: float = 0.25
+    """Confidence a rotor box needs to count as detected; with ``track_target``, the confidence that
+    (re)acquires the target at the start of an episode."""
+    track_target: bool = True
+    """yolo: follow the episode's turbine from frame to frame (:class:`wtkit.rl.perception.RotorTracker`):
+    the rotor box that overlaps the ego-motion prediction of the last one, not the most confident rotor
+    box of each frame, which is often a background turbine's. False: the most confident box per frame."""
+    track_conf: float = 0.1
+    """Confidence enough for a box that continues the track (<= detector_conf)."""
+    track_iou: float = 0.1
+    """Minimum IoU between the predicted box of the target and a detection that continues its track."""
     detector_device: str = "cpu"
     detector_compile: bool = False
     """Run the detector through ``torch.compile`` (see ``Detector(compile=...)``): faster per step
@@ -220,6 +230,14 @@ class EnvConfig:
         check_value("action_duration_s", self.action_duration_s, 0.05)
         check_value("max_steps", self.max_steps, 1)
         check_value("lost_after_steps", self.lost_after_steps, 1)
+        check_value("detector_conf", self.detector_conf, 0.0, 1.0)
+        check_value("track_conf", self.track_conf, 0.0, 1.0)
+        if self.track_conf > self.detector_conf:
+            raise ConfigError(
+                f"track_conf: {self.track_conf:g} is above detector_conf {self.detector_conf:g} "
+                "(continuing a track needs at most the confidence that starts one)"
+            )
+        check_value("track_iou", self.track_iou, 0.0, 1.0)
         check_range("start_distance_m", self.start_distance_m, 1.0)
         check_range("start_bearing_deg", self.start_bearing_deg, -90.0, 90.0)
         check_range("start_height_offset_m", self.start_height_offset_m)

@@ -16,7 +16,14 @@ from wtkit.errors import ConfigError
 from wtkit.rl.config import EnvConfig, load_env_config
 from wtkit.rl.drone import Drone, Wind, configure_physics
 from wtkit.rl.observation import OBS_DIM, ObsScales, encode_observation
-from wtkit.rl.perception import Percept, best_rotor_detection, downsample_depth, mask_box, perceive
+from wtkit.rl.perception import (
+    Percept,
+    RotorTracker,
+    best_rotor_detection,
+    downsample_depth,
+    mask_box,
+    perceive,
+)
 from wtkit.rl.reward import StepInputs, in_optimal_region, step_reward
 
 log = logging.getLogger(__name__)
@@ -141,7 +148,7 @@ class TurbineInspectionEnv(gymnasium.Env):
             self._detector = Detector(
                 str(weights),
                 imgsz=self.cfg.detector_imgsz,
-                conf=self.cfg.detector_conf,
+                conf=self.cfg.track_conf if self.cfg.track_target else self.cfg.detector_conf,
                 device=self.cfg.detector_device,
                 compile=self.cfg.detector_compile,
             )
@@ -158,6 +165,11 @@ class TurbineInspectionEnv(gymnasium.Env):
             max_yaw_rate_rps=math.radians(d.max_yaw_rate_dps),
             max_steps=self.cfg.max_steps,
         )
+        self._tracker: RotorTracker | None = None
+        if perception == "yolo" and self.cfg.track_target:
+            focal_px = 0.5 * self.cfg.height / math.tan(math.radians(self.cfg.fov_deg) / 2.0)
+            self._tracker = RotorTracker(self.cfg.detector_conf, self.cfg.track_conf, self.cfg.track_iou, focal_px)
+        self._track_pose: tuple[float, float] | None = None
         self._seed_base: int | None = None
         self._episode = 0
         self._drone: Drone | None = None
@@ -223,11 +235,25 @@ class TurbineInspectionEnv(gymnasium.Env):
         else:
             frame = self._sim.render_view(self._camera(cfg.width, cfg.height), effects=cfg.rgb_effects)
             det = self._detect(frame.rgb)
-            best = best_rotor_detection(np.asarray(det.xyxy), np.asarray(det.conf), np.asarray(det.cls))
+            xyxy, scores, cls = np.asarray(det.xyxy), np.asarray(det.conf), np.asarray(det.cls)
+            if self._tracker is None:
+                best = best_rotor_detection(xyxy, scores, cls)
+            else:
+                kin = self.drone.kinematics()
+                yaw, z = float(kin.rpy[2]), float(kin.position[2])
+                dyaw, climb = 0.0, 0.0
+                if self._track_pose is not None:
+                    dyaw = math.remainder(yaw - self._track_pose[0], math.tau)
+                    climb = z - self._track_pose[1]
+                self._track_pose = (yaw, z)
+                best = self._tracker.update(xyxy, scores, cls, dyaw, climb)
             box, conf = best if best is not None else (None, 0.0)
             depth = downsample_depth(frame.depth, cfg.depth_width, cfg.depth_height, cfg.far_m)
             self._last_rgb = frame.rgb
-        return perceive(box, conf, depth, cfg.width, cfg.height, cfg.edge, cfg.far_m)
+        percept = perceive(box, conf, depth, cfg.width, cfg.height, cfg.edge, cfg.far_m)
+        if self._tracker is not None:
+            self._tracker.set_depth(percept.closest_m)
+        return percept
 
     def _detect(self, rgb: np.ndarray) -> Any:
         """The detector on one RGB image.
@@ -307,6 +333,9 @@ class TurbineInspectionEnv(gymnasium.Env):
 
                 p.removeBody(self._drone.body, physicsClientId=client)
             self._drone = Drone(client, self.cfg.drone, pos, yaw, wind)
+            if self._tracker is not None:
+                self._tracker.reset()
+                self._track_pose = None
             percept = self._perceive()
             if percept.detected and self._distance() > self.cfg.reward.switch_distance_m:
                 break

@@ -159,6 +159,9 @@ class EvalConfig:
     seed: int = 0
     constant_policy: str | None = None
     """Optional constant-observation DQN ``model.zip`` to include in the table."""
+    compare_policies: tuple[str, ...] = ()
+    """Further DQN ``model.zip`` files (e.g. one trained with the other perception) flown in the same
+    environment and episodes; each is named by its run folder."""
     baselines: bool = True
     """Include the random policy and the scripted controller."""
     device: str = "cpu"
@@ -180,6 +183,13 @@ def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None]
     perception = cfg.perception or meta.get("perception", "oracle")
     weights = cfg.weights or meta.get("weights")
     policies: list[tuple[str, Policy]] = [("dqn", dqn)]
+    for path in cfg.compare_policies:
+        other, _ = load_policy_run(path, cfg.device)
+        name = Path(path).resolve().parent.name
+        taken = {n for n, _ in policies}
+        if name in taken or name in ("dqn_constant_obs", "scripted", "random"):
+            name = f"{name}_{len(policies)}"
+        policies.append((name, other))
     if cfg.constant_policy is not None:
         const, _ = load_policy_run(cfg.constant_policy, cfg.device)
         policies.append(("dqn_constant_obs", const))

@@ -198,6 +198,122 @@ def best_rotor_detection(
     return (x0, y0, x1, y1), float(conf[i])
 
 
+def box_iou(a: Box, b: Box) -> float:
+    """Intersection over union of two (x_min, y_min, x_max, y_max) boxes (0 when they do not overlap)."""
+    iw = min(a[2], b[2]) - max(a[0], b[0])
+    ih = min(a[3], b[3]) - max(a[1], b[1])
+    if iw <= 0.0 or ih <= 0.0:
+        return 0.0
+    inter = iw * ih
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return inter / union if union > 0.0 else 0.0
+
+
+def shift_box(box: Box, dx: float, dy: float) -> Box:
+    """``box`` moved by (dx, dy) pixels."""
+    return (box[0] + dx, box[1] + dy, box[2] + dx, box[3] + dy)
+
+
+class RotorTracker:
+    """Keeps the perception on the turbine the episode started with.
+
+    The detector sees every rotor in the frame, the inspected turbine's and those of the turbines
+    behind it; picking the most confident box per frame makes the drone switch to a background
+    turbine whenever that one scores higher for a frame (the oracle, reading the segmentation
+    mask, never does). The tracker instead:
+
+    - **acquires** the target as the most confident rotor box with confidence >= ``acquire_conf``
+      (the start pose looks at the inspected turbine's hub);
+    - **predicts** where the target's box moves from the drone's own ego-motion between frames
+      (the heading change shifts the image by ``f tan(dyaw)`` pixels; a climb of dz metres at the
+      box's last depth D shifts it down by ``f dz / D``), an estimate a real drone gets from its IMU
+      and GPS;
+    - **associates** the rotor box with the largest IoU with that prediction, accepting it when the
+      IoU is >= ``min_iou`` and its confidence >= ``keep_conf`` (lower than ``acquire_conf``: a
+      box that continues a track needs less evidence, as in ByteTrack's second association
+      stage); any other rotor box is ignored, however confident;
+    - reports a **miss** when nothing associates, and keeps predicting from the last box, so a
+      target seen again after a short drop-out (``lost_after_steps`` > 1) is picked up where it
+      should be.
+
+    Args:
+        acquire_conf: confidence needed to start a track.
+        keep_conf: confidence needed to continue one (<= ``acquire_conf``).
+        min_iou: minimum IoU between the predicted and the detected box.
+        focal_px: focal length of the camera in pixels.
+        rotor_class: class index of ``rotor`` in the detector's output.
+    """
+
+    def __init__(
+        self, acquire_conf: float, keep_conf: float, min_iou: float, focal_px: float, rotor_class: int = 0
+    ) -> None:
+        self.acquire_conf = float(acquire_conf)
+        self.keep_conf = float(keep_conf)
+        self.min_iou = float(min_iou)
+        self.focal_px = float(focal_px)
+        self.rotor_class = int(rotor_class)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the target (a new episode or start pose)."""
+        self.box: Box | None = None
+        self.depth_m: float | None = None
+        self.misses = 0
+
+    def predicted(self, yaw_change_rad: float, climb_m: float) -> Box | None:
+        """Where the target's last box is expected after the drone turned left by ``yaw_change_rad``
+        and climbed ``climb_m`` (None without a track)."""
+        if self.box is None:
+            return None
+        dx = self.focal_px * math.tan(yaw_change_rad)
+        dy = self.focal_px * climb_m / self.depth_m if self.depth_m else 0.0
+        return shift_box(self.box, dx, dy)
+
+    def update(
+        self, xyxy: np.ndarray, conf: np.ndarray, cls: np.ndarray, yaw_change_rad: float = 0.0, climb_m: float = 0.0
+    ) -> tuple[Box, float] | None:
+        """Associate one frame's detections with the target.
+
+        Args:
+            xyxy, conf, cls: the frame's detections (``[n, 4]`` pixels, ``[n]``, ``[n]``).
+            yaw_change_rad: heading change since the previous frame (counter-clockwise, i.e. left, positive).
+            climb_m: altitude change since the previous frame (up positive).
+
+        Returns:
+            (box, confidence) of the target, or None for a miss.
+        """
+        xyxy = np.asarray(xyxy, dtype=np.float64).reshape(-1, 4)
+        conf = np.asarray(conf, dtype=np.float64).reshape(-1)
+        rotor = np.flatnonzero(np.asarray(cls).astype(int).reshape(-1) == self.rotor_class)
+        prediction = self.predicted(yaw_change_rad, climb_m)
+        found: tuple[Box, float] | None = None
+        if prediction is None:
+            strong = rotor[conf[rotor] >= self.acquire_conf]
+            if strong.size:
+                i = strong[int(np.argmax(conf[strong]))]
+                found = (tuple(float(v) for v in xyxy[i]), float(conf[i]))  # type: ignore[assignment]
+        else:
+            best_iou = self.min_iou
+            for i in rotor[conf[rotor] >= self.keep_conf]:
+                box = tuple(float(v) for v in xyxy[i])
+                iou = box_iou(prediction, box)  # type: ignore[arg-type]
+                if iou >= best_iou:
+                    best_iou, found = iou, (box, float(conf[i]))  # type: ignore[assignment]
+        if found is None:
+            self.misses += 1
+            if prediction is not None:
+                self.box = prediction
+        else:
+            self.misses = 0
+            self.box = found[0]
+        return found
+
+    def set_depth(self, depth_m: float | None) -> None:
+        """The closest depth in the target's box of this frame (used to predict vertical motion)."""
+        if depth_m is not None:
+            self.depth_m = float(depth_m)
+
+
 def perceive(
     box: Box | None,
     confidence: float,
