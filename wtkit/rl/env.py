@@ -80,8 +80,10 @@ class TurbineInspectionEnv(gymnasium.Env):
     ``action_duration_s`` (2 s) before the next observation.
 
     ## Observation Space
-    ``Box(-1, 1, (32,), float32)``: the detector's rotor box (flag, confidence, corners,
-    centre, size), the closest depth in the box, the leading-edge line (flag, end points,
+    ``Box(-1, 1, (32,), float32)``: the detector's box of the episode's rotor (flag, confidence,
+    corners, centre, size; followed from frame to frame by
+    :class:`~wtkit.rl.perception.RotorTracker` so that background turbines are ignored,
+    ``track_target``), the closest depth in the box, the leading-edge line (flag, end points,
     midpoint, fill), the drone's own GPS/IMU state relative to take-off (position, altitude,
     velocity, roll, pitch, heading, yaw rate) and the elapsed fraction of the episode.
     :data:`wtkit.rl.observation.OBSERVATION_FIELDS` documents every element. With
