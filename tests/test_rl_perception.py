@@ -14,7 +14,6 @@ from wtkit.rl.perception import (
     Percept,
     RotorTracker,
     best_rotor_detection,
-    box_iou,
     closest_in_box,
     detect_leading_edge,
     downsample_depth,
@@ -109,12 +108,6 @@ def _dets(*rows):
     """Detections from (x0, y0, x1, y1, conf, cls) rows."""
     a = np.array(rows, dtype=np.float32).reshape(-1, 6)
     return a[:, :4], a[:, 4], a[:, 5].astype(int)
-
-
-def test_box_iou_values():
-    assert box_iou((0, 0, 10, 10), (0, 0, 10, 10)) == pytest.approx(1.0)
-    assert box_iou((0, 0, 10, 10), (5, 0, 15, 10)) == pytest.approx(50 / 150)
-    assert box_iou((0, 0, 10, 10), (10, 0, 20, 10)) == 0.0
 
 
 def test_tracker_acquires_the_most_confident_rotor_and_ignores_other_classes():

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from wtkit.detect.boxes import box_iou
 from wtkit.rl.config import EdgeConfig
 
 Box = tuple[float, float, float, float]
@@ -198,17 +199,6 @@ def best_rotor_detection(
     return (x0, y0, x1, y1), float(conf[i])
 
 
-def box_iou(a: Box, b: Box) -> float:
-    """Intersection over union of two (x_min, y_min, x_max, y_max) boxes (0 when they do not overlap)."""
-    iw = min(a[2], b[2]) - max(a[0], b[0])
-    ih = min(a[3], b[3]) - max(a[1], b[1])
-    if iw <= 0.0 or ih <= 0.0:
-        return 0.0
-    inter = iw * ih
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0.0 else 0.0
-
-
 def shift_box(box: Box, dx: float, dy: float) -> Box:
     """``box`` moved by (dx, dy) pixels."""
     return (box[0] + dx, box[1] + dy, box[2] + dx, box[3] + dy)
@@ -293,12 +283,13 @@ class RotorTracker:
                 i = strong[int(np.argmax(conf[strong]))]
                 found = (tuple(float(v) for v in xyxy[i]), float(conf[i]))  # type: ignore[assignment]
         else:
-            best_iou = self.min_iou
-            for i in rotor[conf[rotor] >= self.keep_conf]:
-                box = tuple(float(v) for v in xyxy[i])
-                iou = box_iou(prediction, box)  # type: ignore[arg-type]
-                if iou >= best_iou:
-                    best_iou, found = iou, (box, float(conf[i]))  # type: ignore[assignment]
+            candidates = rotor[conf[rotor] >= self.keep_conf]
+            if candidates.size:
+                iou = box_iou(np.asarray([prediction]), xyxy[candidates])[0]
+                k = int(np.argmax(iou))
+                if iou[k] >= self.min_iou:
+                    i = candidates[k]
+                    found = (tuple(float(v) for v in xyxy[i]), float(conf[i]))  # type: ignore[assignment]
         if found is None:
             self.misses += 1
             if prediction is not None:
