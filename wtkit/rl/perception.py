@@ -274,14 +274,13 @@ class RotorTracker:
         """
         xyxy = np.asarray(xyxy, dtype=np.float64).reshape(-1, 4)
         conf = np.asarray(conf, dtype=np.float64).reshape(-1)
-        rotor = np.flatnonzero(np.asarray(cls).astype(int).reshape(-1) == self.rotor_class)
+        cls = np.asarray(cls).astype(int).reshape(-1)
+        rotor = np.flatnonzero(cls == self.rotor_class)
         prediction = self.predicted(yaw_change_rad, climb_m)
         found: tuple[Box, float] | None = None
-        if prediction is None:
-            strong = rotor[conf[rotor] >= self.acquire_conf]
-            if strong.size:
-                i = strong[int(np.argmax(conf[strong]))]
-                found = (tuple(float(v) for v in xyxy[i]), float(conf[i]))  # type: ignore[assignment]
+        if prediction is None:  # acquisition: the per-frame rule, above acquire_conf
+            strong = conf >= self.acquire_conf
+            found = best_rotor_detection(xyxy[strong], conf[strong], cls[strong], self.rotor_class)
         else:
             candidates = rotor[conf[rotor] >= self.keep_conf]
             if candidates.size:
