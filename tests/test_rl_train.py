@@ -179,6 +179,38 @@ def test_eval_compare_policy_flies_the_same_episodes(run, tmp_path):
     assert run_name in r.output
 
 
+def test_eval_ensemble_of_one_model_twice_flies_as_the_model(run, tmp_path):
+    _, result, _ = run
+    out = tmp_path / "eval.json"
+    model = str(result.model_path)
+    args = ["eval", "--policy", model, "--compare-policy", model, "--ensemble", "--episodes", "2"]
+    r = CliRunner().invoke(app, [*args, "--json-out", str(out)])
+    assert r.exit_code == 0, r.output
+    data = json.loads(out.read_text())
+    assert [s["name"] for s in data["stats"]][:3] == ["dqn", result.model_path.parent.name, "ensemble_2"]
+    # the mean of two identical Q-functions picks the same greedy actions
+    assert data["episodes"]["ensemble_2"] == data["episodes"]["dqn"]
+    # without policies to average: a one-line error, exit 2
+    r = CliRunner().invoke(app, ["eval", "--policy", model, "--ensemble", "--episodes", "1"])
+    assert r.exit_code == 2 and "--compare-policy" in r.output and len(r.output.strip().splitlines()) == 1
+
+
+def test_ensemble_refuses_a_constant_observation_run(run, tmp_path):
+    import shutil
+
+    from wtkit.errors import ConfigError
+    from wtkit.rl.evaluate import load_ensemble
+
+    _, result, _ = run
+    const = tmp_path / "const"
+    const.mkdir()
+    shutil.copy(result.model_path, const / "model.zip")
+    meta = json.loads((result.run_dir / "env_config.json").read_text())
+    (const / "env_config.json").write_text(json.dumps(meta | {"constant_obs": True}))
+    with pytest.raises(ConfigError, match="constant-obs"):
+        load_ensemble([result.model_path, const / "model.zip"])
+
+
 def test_cli_errors_are_one_line(tmp_path):
     r = CliRunner().invoke(app, ["train-policy", "--perception", "yolo", "--project", str(tmp_path)])
     assert r.exit_code == 2

@@ -81,13 +81,30 @@ def eval_command(
             dir_okay=False,
         ),
     ] = None,
+    ensemble: Annotated[
+        bool,
+        typer.Option(
+            "--ensemble",
+            help="Also fly the greedy policy on the mean Q-values of --policy and every --compare-policy (--policy).",
+        ),
+    ] = False,
 ) -> None:
     """Evaluate detections on a labelled dataset split ([bold]--map[/]) or a DQN policy ([bold]--policy[/])."""
     if policy is not None:
         from wtkit.cli.policy import eval_policy_command
 
         eval_policy_command(
-            policy, episodes, perception, weights, seed, constant_policy, json_out, plots, device, compare_policy or []
+            policy,
+            episodes,
+            perception,
+            weights,
+            seed,
+            constant_policy,
+            json_out,
+            plots,
+            device,
+            compare_policy or [],
+            ensemble,
         )
         return
     # One command, one mode flag per kind of evaluation; a policy mode adds its own option and branch.

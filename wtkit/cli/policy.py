@@ -115,6 +115,7 @@ def eval_policy_command(
     plots: Path | None,
     device: str,
     compare_policies: list[Path] | tuple[Path, ...] = (),
+    ensemble: bool = False,
 ) -> None:
     """The ``wtkit eval --policy`` mode: DQN vs other DQNs, the constant-observation DQN, scripted and random."""
     from wtkit.fsio import atomic_write_json
@@ -130,6 +131,7 @@ def eval_policy_command(
         seed=seed,
         constant_policy=str(constant_policy) if constant_policy else None,
         compare_policies=tuple(str(q) for q in compare_policies),
+        ensemble=ensemble,
         device="cpu" if device == "auto" else device,
     )
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())

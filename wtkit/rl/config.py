@@ -37,8 +37,9 @@ class RewardConfig:
     with ``success_termination`` (default) that is the last step, a one-off success bonus."""
     too_close_penalty: float = -4.0
     """Added on every step that ends closer than the stand-off range (safety distance)."""
-    step_cost: float = 2.0
-    """Subtracted every step: the time/energy an inspection flight spends (0 gives the paper's sum)."""
+    step_cost: float = 3.0
+    """Subtracted every step: the time/energy an inspection flight spends (0 gives the paper's sum).
+    Above the best centring score (+2), so that hovering with the rotor centred costs at least 1 a step."""
     missing_center: float = -2.0
     """Centring score used when the rotor box or the edge line is missing (the minimum of center())."""
     collision_penalty: float = -100.0

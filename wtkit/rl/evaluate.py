@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from wtkit.errors import WeightsError
+from wtkit.errors import ConfigError, WeightsError
 from wtkit.rl.baselines import ConstantObservation, Policy, RandomPolicy, ScriptedPolicy
 from wtkit.rl.config import EnvConfig, load_env_config
 
@@ -115,12 +115,8 @@ def run_episodes(
     return results
 
 
-def load_policy_run(model_path: str | Path, device: str = "cpu") -> tuple[Policy, dict[str, Any]]:
-    """A deterministic policy from a ``train-policy`` model and the run's ``env_config.json``.
-
-    Returns:
-        (policy, run_meta) where run_meta holds ``env_config``, ``perception``, ``constant_obs``.
-    """
+def _load_dqn(model_path: str | Path, device: str) -> tuple[Any, dict[str, Any]]:
+    """A train-policy ``model.zip`` as a stable-baselines3 DQN, and its run's ``env_config.json``."""
     model_path = Path(model_path)
     if not model_path.is_file():
         raise WeightsError(f"{model_path}: policy file not found (expected a train-policy model.zip)")
@@ -135,6 +131,16 @@ def load_policy_run(model_path: str | Path, device: str = "cpu") -> tuple[Policy
         model = DQN.load(str(model_path), device=device, custom_objects={"replay_buffer_class": None})
     except Exception as exc:  # noqa: BLE001 - any unreadable zip is the user's file
         raise WeightsError(f"{model_path}: cannot load a stable-baselines3 DQN ({exc})") from None
+    return model, meta
+
+
+def load_policy_run(model_path: str | Path, device: str = "cpu") -> tuple[Policy, dict[str, Any]]:
+    """A deterministic policy from a ``train-policy`` model and the run's ``env_config.json``.
+
+    Returns:
+        (policy, run_meta) where run_meta holds ``env_config``, ``perception``, ``constant_obs``.
+    """
+    model, meta = _load_dqn(model_path, device)
     constant = bool(meta.get("constant_obs", False))
 
     def policy(obs: np.ndarray) -> int:
@@ -143,6 +149,40 @@ def load_policy_run(model_path: str | Path, device: str = "cpu") -> tuple[Policy
         return int(action)
 
     return policy, meta
+
+
+def load_ensemble(model_paths: Sequence[str | Path], device: str = "cpu") -> Policy:
+    """The greedy policy on the mean Q-values of several train-policy DQNs (e.g. training seeds).
+
+    Seeds of the same recipe tend to fail in different episodes; acting on their mean Q-values
+    corrects most of those errors. Every model must observe the perception (no ``--constant-obs``
+    run) with the same observation and action spaces.
+    """
+    import torch
+
+    models = []
+    for path in model_paths:
+        model, meta = _load_dqn(path, device)
+        if meta.get("constant_obs", False):
+            raise ConfigError(f"ensemble: {path} is a --constant-obs run (it does not observe the perception)")
+        if models and (
+            model.observation_space.shape != models[0].observation_space.shape
+            or model.action_space.n != models[0].action_space.n
+        ):
+            raise ConfigError(
+                f"ensemble: {path} has observation {model.observation_space.shape} and {model.action_space.n} "
+                f"actions, expected {models[0].observation_space.shape} and {models[0].action_space.n}"
+            )
+        models.append(model)
+    if len(models) < 2:
+        raise ConfigError(f"ensemble: needs at least 2 models, got {len(models)}")
+
+    def policy(obs: np.ndarray) -> int:
+        with torch.no_grad():
+            q = sum(m.q_net(m.policy.obs_to_tensor(obs)[0]) for m in models)
+        return int(q.argmax(dim=1)[0])
+
+    return policy
 
 
 @dataclass(frozen=True)
@@ -162,9 +202,16 @@ class EvalConfig:
     compare_policies: tuple[str, ...] = ()
     """Further DQN ``model.zip`` files (e.g. one trained with the other perception) flown in the same
     environment and episodes; each is named by its run folder."""
+    ensemble: bool = False
+    """Also fly the ensemble of ``policy`` and every compare policy (the greedy action on their mean
+    Q-values, :func:`load_ensemble`), named ``ensemble_<n>``."""
     baselines: bool = True
     """Include the random policy and the scripted controller."""
     device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        if self.ensemble and not self.compare_policies:
+            raise ConfigError("ensemble: needs policies to average (at least one --compare-policy besides --policy)")
 
 
 def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None] | None = None) -> dict[str, Any]:
@@ -190,6 +237,9 @@ def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None]
         if name in taken or name in ("dqn_constant_obs", "scripted", "random"):
             name = f"{name}_{len(policies)}"
         policies.append((name, other))
+    if cfg.ensemble:
+        members = (cfg.policy, *cfg.compare_policies)
+        policies.append((f"ensemble_{len(members)}", load_ensemble(members, cfg.device)))
     if cfg.constant_policy is not None:
         const, _ = load_policy_run(cfg.constant_policy, cfg.device)
         policies.append(("dqn_constant_obs", const))
@@ -233,6 +283,7 @@ __all__ = [
     "PolicyStats",
     "ConstantObservation",
     "evaluate_policies",
+    "load_ensemble",
     "load_policy_run",
     "run_episodes",
     "summarise",
