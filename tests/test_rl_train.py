@@ -72,8 +72,19 @@ def test_resume_continues_from_the_checkpoint(run):
     from wtkit.rl.train import train_policy
 
     cfg, result, _ = run
-    more = train_policy(replace(cfg, steps=750, resume=True, plots=False, eval_every=0))
-    assert 750 <= more.timesteps < 754 and more.run_dir == result.run_dir  # DQN collects train_freq steps at a time
+    d = result.run_dir
+    # the validation record goes on: rows up to the checkpoint (500) are kept, later ones dropped,
+    # and best_model.zip is only replaced by a policy that beats every row so far
+    rows = (d / "validation.csv").read_text().splitlines()
+    rows[1] = "250,1.0000,1000000.0,10.00"
+    (d / "validation.csv").write_text("\n".join([*rows, "600,0.0000,0.0,30.00"]) + "\n")
+    best = (d / "best_model.zip").read_bytes()
+    more = train_policy(replace(cfg, steps=750, resume=True, plots=False))
+    assert 750 <= more.timesteps < 754 and more.run_dir == d  # DQN collects train_freq steps at a time
+    kept = (d / "validation.csv").read_text().splitlines()
+    assert kept[1] == "250,1.0000,1000000.0,10.00" and kept[2] == rows[2]
+    assert [r.split(",")[0] for r in kept[1:]] == ["250", "500", "750"]
+    assert (d / "best_model.zip").read_bytes() == best == more.model_path.read_bytes()
 
 
 def test_init_from_copies_the_q_network(run, tmp_path):
@@ -106,6 +117,25 @@ def test_init_from_copies_the_q_network(run, tmp_path):
         train_policy(replace(warm, name="bad", init_from=str(bad)))
     with pytest.raises(ConfigError, match="init_from: .*file not found"):
         replace(warm, init_from=str(tmp_path / "missing.zip"))
+
+
+def test_init_from_validates_the_starting_policy_first(run, tmp_path):
+    import dataclasses
+
+    from wtkit.config import replace
+    from wtkit.rl.train import train_policy
+
+    cfg, result, _ = run
+    warm = replace(cfg, steps=40, project=str(tmp_path), name="warm", init_from=str(result.run_dir / "last_model.zip"),
+                   exploration_initial_eps=0.1, eval_every=20, eval_episodes=1, plots=False)
+    out = train_policy(warm)
+    rows = (out.run_dir / "validation.csv").read_text().splitlines()[1:]
+    assert [r.split(",")[0] for r in rows] == ["0", "20", "40"]
+    # no update before learning_starts: every check scores the same, the first (step 0) is kept
+    assert len({r.split(",", 1)[1] for r in rows}) == 1
+    assert (out.run_dir / "best_model.zip").is_file()
+    cold = train_policy(dataclasses.replace(warm, name="cold", init_from=None))
+    assert [r.split(",")[0] for r in (cold.run_dir / "validation.csv").read_text().splitlines()[1:]] == ["20", "40"]
 
 
 def test_evaluation_table_same_episodes_for_every_policy(run):

@@ -208,9 +208,40 @@ def _validation_callback(cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Any:
             x = np.zeros_like(obs) if cfg.constant_obs else obs
             return int(self.model.predict(x, deterministic=True)[0])
 
+        def _on_training_start(self) -> None:
+            start = self.model.num_timesteps
+            if cfg.resume:
+                self._restore(start)
+            # A run started from another policy's network validates that policy first, so that
+            # model.zip is never worse on validation than the policy the run started from.
+            if cfg.init_from is not None and start == 0:
+                self._check()
+
+        def _restore(self, start: int) -> None:
+            """Continue the validation record of a resumed run.
+
+            Rows up to the checkpoint are kept (later ones are measured again); the best score is
+            taken over every row, as best_model.zip holds the best policy validated so far.
+            """
+            path = run_dir / "validation.csv"
+            if not path.is_file() or not (run_dir / "best_model.zip").is_file():
+                return
+            for line in path.read_text().splitlines()[1:]:
+                try:
+                    t, success, ret = (float(v) for v in line.split(",")[:3])
+                except ValueError:
+                    continue
+                if t <= start:
+                    self.rows.append(line)
+                if self.best is None or (success, ret) > self.best:
+                    self.best = (success, ret)
+
         def _on_step(self) -> bool:
-            if self.n_calls % max(1, cfg.eval_every // cfg.n_envs):
-                return True
+            if self.n_calls % max(1, cfg.eval_every // cfg.n_envs) == 0:
+                self._check()
+            return True
+
+        def _check(self) -> None:
             stats = summarise(
                 "val", run_episodes(env, self._policy, cfg.eval_episodes, cfg.seed, seed_base=VALIDATION_SEED_BASE)
             )
@@ -224,8 +255,9 @@ def _validation_callback(cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Any:
             score = (stats.success_rate, stats.mean_return)
             if self.best is None or score > self.best:
                 self.best = score
-                self.model.save(run_dir / "best_model.zip")
-            return True
+                buf = io.BytesIO()
+                self.model.save(buf)
+                atomic_write_bytes(run_dir / "best_model.zip", buf.getvalue())
 
         def _on_training_end(self) -> None:
             env.close()
@@ -294,8 +326,9 @@ def train_policy(cfg: TrainConfig, progress: Callable[[int, int, float], None] |
         raise ConfigError(f"resume: no checkpoint in {run_dir / 'checkpoints'} (nothing to resume)")
     run_dir.mkdir(parents=True, exist_ok=True)
     if not cfg.resume:
-        for stale in [*run_dir.glob("monitor*.csv"), *run_dir.glob("trajectories*.jsonl")]:
-            stale.unlink()
+        stale_files = [run_dir / "best_model.zip", run_dir / "validation.csv"]
+        for stale in [*run_dir.glob("monitor*.csv"), *run_dir.glob("trajectories*.jsonl"), *stale_files]:
+            stale.unlink(missing_ok=True)
     from wtkit import __version__
 
     atomic_write_json(
