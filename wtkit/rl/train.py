@@ -181,6 +181,14 @@ def _env_factory(rank: int, cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Ca
     return make
 
 
+def _save_model(model: Any, path: Path) -> bytes:
+    """Write an SB3 model's zip atomically to ``path``; return its bytes."""
+    buf = io.BytesIO()
+    model.save(buf)
+    atomic_write_bytes(path, buf.getvalue())
+    return buf.getvalue()
+
+
 def _validation_callback(cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Any:
     """Every ``eval_every`` steps: the greedy policy on the same ``eval_episodes`` validation episodes.
 
@@ -255,9 +263,7 @@ def _validation_callback(cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Any:
             score = (stats.success_rate, stats.mean_return)
             if self.best is None or score > self.best:
                 self.best = score
-                buf = io.BytesIO()
-                self.model.save(buf)
-                atomic_write_bytes(run_dir / "best_model.zip", buf.getvalue())
+                _save_model(self.model, run_dir / "best_model.zip")
 
         def _on_training_end(self) -> None:
             env.close()
@@ -410,11 +416,9 @@ def train_policy(cfg: TrainConfig, progress: Callable[[int, int, float], None] |
                 log_interval=4,
             )
         wall = time.perf_counter() - t0
-        buf = io.BytesIO()
-        model.save(buf)
-        atomic_write_bytes(run_dir / "last_model.zip", buf.getvalue())
+        last = _save_model(model, run_dir / "last_model.zip")
         best = run_dir / "best_model.zip"
-        chosen = best.read_bytes() if best.is_file() else buf.getvalue()
+        chosen = best.read_bytes() if best.is_file() else last
         model_path = atomic_write_bytes(run_dir / "model.zip", chosen)
         rew = [e["r"] for e in model.ep_info_buffer]
         lens = [e["l"] for e in model.ep_info_buffer]
