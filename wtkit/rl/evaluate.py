@@ -141,6 +141,11 @@ def load_policy_run(model_path: str | Path, device: str = "cpu") -> tuple[Policy
         (policy, run_meta) where run_meta holds ``env_config``, ``perception``, ``constant_obs``.
     """
     model, meta = _load_dqn(model_path, device)
+    return _greedy_policy(model, meta), meta
+
+
+def _greedy_policy(model: Any, meta: dict[str, Any]) -> Policy:
+    """The deterministic policy of a loaded DQN (zeros in, for a ``--constant-obs`` run)."""
     constant = bool(meta.get("constant_obs", False))
 
     def policy(obs: np.ndarray) -> int:
@@ -148,7 +153,7 @@ def load_policy_run(model_path: str | Path, device: str = "cpu") -> tuple[Policy
         action, _ = model.predict(x, deterministic=True)
         return int(action)
 
-    return policy, meta
+    return policy
 
 
 def load_ensemble(model_paths: Sequence[str | Path], device: str = "cpu") -> Policy:
@@ -158,11 +163,15 @@ def load_ensemble(model_paths: Sequence[str | Path], device: str = "cpu") -> Pol
     corrects most of those errors. Every model must observe the perception (no ``--constant-obs``
     run) with the same observation and action spaces.
     """
+    return _mean_q_policy([(path, *_load_dqn(path, device)) for path in model_paths])
+
+
+def _mean_q_policy(loaded: Sequence[tuple[str | Path, Any, dict[str, Any]]]) -> Policy:
+    """:func:`load_ensemble` on DQNs already loaded: (path, model, run meta) each."""
     import torch
 
-    models = []
-    for path in model_paths:
-        model, meta = _load_dqn(path, device)
+    models: list[Any] = []
+    for path, model, meta in loaded:
         if meta.get("constant_obs", False):
             raise ConfigError(f"ensemble: {path} is a --constant-obs run (it does not observe the perception)")
         if models and (
@@ -225,21 +234,23 @@ def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None]
 
     import wtkit.rl  # noqa: F401  (registers the env)
 
-    dqn, meta = load_policy_run(cfg.policy, cfg.device)
+    model, meta = _load_dqn(cfg.policy, cfg.device)
     env_cfg: EnvConfig = load_env_config(meta.get("env_config"))
     perception = cfg.perception or meta.get("perception", "oracle")
     weights = cfg.weights or meta.get("weights")
-    policies: list[tuple[str, Policy]] = [("dqn", dqn)]
+    loaded = [(cfg.policy, model, meta)]
+    policies: list[tuple[str, Policy]] = [("dqn", _greedy_policy(model, meta))]
     for path in cfg.compare_policies:
-        other, _ = load_policy_run(path, cfg.device)
+        other, other_meta = _load_dqn(path, cfg.device)
+        loaded.append((path, other, other_meta))
         name = Path(path).resolve().parent.name
         taken = {n for n, _ in policies}
         if name in taken or name in ("dqn_constant_obs", "scripted", "random"):
             name = f"{name}_{len(policies)}"
-        policies.append((name, other))
+        policies.append((name, _greedy_policy(other, other_meta)))
     if cfg.ensemble:
-        members = (cfg.policy, *cfg.compare_policies)
-        policies.append((f"ensemble_{len(members)}", load_ensemble(members, cfg.device)))
+        # the same loaded networks as the single policies above (each model.zip is read once)
+        policies.append((f"ensemble_{len(loaded)}", _mean_q_policy(loaded)))
     if cfg.constant_policy is not None:
         const, _ = load_policy_run(cfg.constant_policy, cfg.device)
         policies.append(("dqn_constant_obs", const))
