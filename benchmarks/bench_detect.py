@@ -27,11 +27,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _results import write_results  # paths relative to the repository (this folder is on sys.path)
 
 from wtkit.detect.infer import Detector
 from wtkit.detect.model import YOLOv5
 from wtkit.detect.weights import save_checkpoint
-from wtkit.fsio import atomic_write_json
 
 REFERENCE_MS = {"320": 32.2, "640": 114.6}  # reference's batch-1 medians on a like machine (mean of 2 runs)
 
@@ -185,7 +185,7 @@ def main() -> None:
         },
         "notes": args.note,
     }
-    atomic_write_json(args.out, report)
+    write_results(args.out, report)
     print(f"wrote {args.out}: best {best}, speed-up vs reference {speedup}")
 
 

@@ -28,6 +28,8 @@ import sys
 import time
 from pathlib import Path
 
+from _results import repo_path, write_results  # paths relative to the repository (this folder is on sys.path)
+
 RESULTS = Path(__file__).resolve().parent / "results" / "env.json"
 #: phase name -> (perception, detector_compile, detector_threads)
 PHASES = {
@@ -73,7 +75,9 @@ def phase(
     if perception == "yolo" and weights is None:
         from wtkit.detect import YOLOv5, save_checkpoint
 
-        weights = "/tmp/bench_env_yolov5s_random.pt"
+        import tempfile
+
+        weights = str(Path(tempfile.gettempdir()) / "bench_env_yolov5s_random.pt")
         save_checkpoint(
             weights, YOLOv5("s", nc=3, names=["rotor", "blade", "tower"]), names=["rotor", "blade", "tower"], imgsz=320
         )
@@ -118,7 +122,7 @@ def phase(
         "share": {k: round(v / wall, 3) for k, v in t.items()} | {"other": round(1 - sum(t.values()) / wall, 3)},
         "ms_per_step_by_part": {k: round(1000 * v / steps, 3) for k, v in t.items()},
         "threads": threads,
-        "weights": weights,
+        "weights": repo_path(weights),
         "detector_compile": compile,
         "detector_threads": detector_threads,
         "first_reset_s": round(first_reset_s, 2),
@@ -166,11 +170,10 @@ def main() -> None:
         result[name] = json.loads(proc.stdout.strip().splitlines()[-1])
     if args.train_run:
         summary = json.loads((Path(args.train_run) / "summary.json").read_text())
-        result["train_policy_run"] = {"run": args.train_run} | summary
+        result["train_policy_run"] = {"run": repo_path(args.train_run)} | summary
     result["loadavg_after"] = os.getloadavg()
     result["targets"] = {"oracle_steps_per_s": 100, "yolo_steps_per_s": 15}
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(result, indent=2) + "\n")
+    write_results(RESULTS, result)
     print(json.dumps(result, indent=2))
 
 

@@ -33,6 +33,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _results import write_results  # paths relative to the repository (this folder is on sys.path)
 
 RESULTS = Path(__file__).resolve().parent / "results" / "eval.json"
 W, H, NC = 640, 480, 3
@@ -143,8 +144,6 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5, help="interleaved runs of wtkit and faster-coco-eval")
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args()
-    from wtkit.fsio import atomic_write_json
-
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="wtkit-bench-eval-") as tmp:
         root = Path(tmp)
@@ -211,7 +210,7 @@ def main() -> None:
             "loadavg_after": [round(v, 2) for v in load_after],
         },
     }
-    atomic_write_json(args.out, result)
+    write_results(args.out, result)
     print(json.dumps({k: result[k] for k in ("seconds", "ratios", "targets")}, indent=2))
 
 

@@ -35,6 +35,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _results import write_results  # paths relative to the repository (this folder is on sys.path)
+
 RESULTS = Path(__file__).resolve().parent / "results" / "gen.json"
 
 
@@ -233,8 +235,7 @@ def main() -> None:
         },
         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(result, indent=2) + "\n")
+    write_results(RESULTS, result)
     print(json.dumps(result, indent=2))
 
 

@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _results import write_results  # paths relative to the repository (this folder is on sys.path)
 
 RESULTS = Path(__file__).resolve().parent / "results" / "sim.json"
 
@@ -107,8 +108,7 @@ def main() -> None:
         "cpu_count": os.cpu_count(),
         "python": platform.python_version(),
     }
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    write_results(RESULTS, result)
     print(json.dumps(result, indent=2))
 
 

@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import torch
+from _results import write_results  # paths relative to the repository
 from bench_detect import timed_interleaved  # the round-robin timer (this folder is on sys.path)
 
 from wtkit.data.dataset import YoloDataset, make_loader
@@ -38,7 +39,6 @@ from wtkit.detect.model import YOLOv5
 from wtkit.detect.optim import build_optimizer
 from wtkit.detect.train import CLIP_NORM, frozen_prefixes, set_train_mode
 from wtkit.detect.weights import freeze
-from wtkit.fsio import atomic_write_json
 
 REFERENCE_S_PER_ITER = {"320_freeze10": 0.897, "320_freeze0": 1.454}  # median of the reference's runs
 
@@ -184,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         "summary": summary,
         "seconds": round(time.perf_counter() - t_start, 1),
     }
-    atomic_write_json(args.out, out)
+    write_results(args.out, out)
     print(f"wrote {args.out}: {summary}")
     return 0
 

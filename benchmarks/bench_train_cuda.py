@@ -24,6 +24,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _results import write_results  # paths relative to the repository (this folder is on sys.path)
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).resolve().parent / "results" / "train_cuda.json"
 WEIGHTS = ROOT / "weights" / "wtkit-yolov5s-turbine.pt"
@@ -96,7 +98,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.device.startswith("cuda") and not torch.cuda.is_available():
         print(f"--device {args.device}: no CUDA device on this machine (torch {torch.__version__})", file=sys.stderr)
         return 2
-    from wtkit.fsio import atomic_write_json
 
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp_name:
@@ -123,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         "speedup_freeze10_vs_0": round(f10["train_images_per_s"] / max(f0["train_images_per_s"], 1e-9), 3),
         "seconds": round(time.perf_counter() - t_start, 1),
     }
-    atomic_write_json(args.out, out)
+    write_results(args.out, out)
     print(f"wrote {args.out}: freeze 10 {f10['train_images_per_s']} img/s, freeze 0 {f0['train_images_per_s']} img/s")
     return 0
 

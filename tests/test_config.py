@@ -7,7 +7,16 @@ from typing import Literal
 
 import pytest
 
-from wtkit.config import check_range, dump_yaml, from_mapping, load_yaml_mapping, replace, to_mapping
+from wtkit.config import (
+    check_device,
+    check_range,
+    check_value,
+    dump_yaml,
+    from_mapping,
+    load_yaml_mapping,
+    replace,
+    to_mapping,
+)
 from wtkit.errors import ConfigError
 
 
@@ -71,6 +80,36 @@ def test_load_yaml_errors(tmp_path) -> None:
     broken.write_text("a: [1, 2\n")
     with pytest.raises(ConfigError, match=r"broken\.yaml:\d+: invalid YAML"):
         load_yaml_mapping(broken)
+
+
+def test_load_yaml_refuses_bytes_that_are_not_utf8(tmp_path) -> None:
+    latin1 = tmp_path / "latin1.yaml"
+    latin1.write_bytes("name: café\n".encode("latin-1"))
+    expected = r"^.*latin1\.yaml: not UTF-8 text \(byte 0xe9 at offset 9\); save it as UTF-8$"
+    with pytest.raises(ConfigError, match=expected):
+        load_yaml_mapping(latin1)
+    with pytest.raises(ConfigError, match=r"^.*: is a folder, expected a YAML file$"):
+        load_yaml_mapping(tmp_path)
+
+
+def test_check_value_messages() -> None:
+    expected = r"^num_images: 100000000000 is above 10000000 \(expected a value <= 10000000\)$"
+    with pytest.raises(ConfigError, match=expected):
+        check_value("num_images", 100_000_000_000, 1, 10_000_000)
+    with pytest.raises(ConfigError, match=r"^conf: 2 is above 1 \(expected a value <= 1\)$"):
+        check_value("conf", 2.0, 0.0, 1.0)
+    cases = ((0.0, 1.0, "a number >= 0 and <= 1"), (1, None, "a number >= 1"), (None, None, "a number"))
+    for lo, hi, expected in cases:
+        with pytest.raises(ConfigError, match=rf"^eps: nan is not a number \(expected {expected}\)$"):
+            check_value("eps", float("nan"), lo, hi)
+
+
+def test_check_device_spelling() -> None:
+    for ok in ("auto", "cpu", "cuda", "cuda:0", "cuda:12"):
+        assert check_device("device", ok) == ok
+    for bad in ("", "tpu", "gpu", "CUDA", "cuda:", "cuda:-1", "cuda:x", "cpu ", 0, None):
+        with pytest.raises(ConfigError, match=r"^device: .* is not a device \(expected auto, cpu, cuda or cuda:N\)$"):
+            check_device("device", bad)
 
 
 def test_replace_validates() -> None:

@@ -169,3 +169,81 @@ def test_default_albumentations_probabilities_fire_rarely(split, tmp_path):
     changed = sum(not np.array_equal(tf(image, np.zeros((0, 4), np.float32), np.zeros(0),
                                         np.random.default_rng([7, i]))[0], image) for i in range(400))
     assert 2 <= changed <= 40  # four transforms at p=0.01 each: about 16 of 400
+
+
+def _jpeg(root, split, stem, seed=0, w=96, h=64, label="0 0.5 0.5 0.4 0.5\n"):
+    """A noisy JPEG (compresses to several kB) and, unless ``label`` is None, its label file."""
+    path = root / "images" / split / f"{stem}.jpg"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), np.random.default_rng(seed).integers(0, 255, (h, w, 3), dtype=np.uint8))
+    if label is not None:
+        lbl = root / "labels" / split / f"{stem}.txt"
+        lbl.parent.mkdir(parents=True, exist_ok=True)
+        lbl.write_text(label)
+    return path
+
+
+def test_scan_leaves_out_truncated_jpegs_the_decoder_accepts(tmp_path):
+    good = [_jpeg(tmp_path, "train", f"{i:03d}", seed=i) for i in range(2)]
+    cut = _jpeg(tmp_path, "train", "cut", seed=5)
+    cut.write_bytes(cut.read_bytes()[: cut.stat().st_size * 2 // 3])  # an interrupted copy
+    extra = _jpeg(tmp_path, "train", "extra", seed=6)
+    extra.write_bytes(extra.read_bytes() + b"\x00" * 4096)  # data after the end marker (motion photos): fine
+    with warnings.catch_warnings():
+        assert cv2.imread(str(cut)) is not None  # OpenCV decodes it (grey rows), so the decoder cannot be relied on
+    res = scan_split([*good, cut, extra], nc=1, cache_path=tmp_path / "labels" / "train.wtkit-cache.json")
+    assert res.images == [*good, extra]
+    assert res.corrupt == [f"{cut}: truncated JPEG (no end-of-image marker)"]
+    assert res.issues()["corrupt_examples"] == res.corrupt and res.issues()["listed"] == 4
+
+
+def test_scan_names_images_without_labels_and_a_missing_labels_folder(tmp_path):
+    images = [_jpeg(tmp_path, "val", f"{i:03d}", seed=i, label=None) for i in range(3)]
+    res = scan_split(images, nc=1, cache_path=tmp_path / "labels" / "val.wtkit-cache.json")
+    assert res.no_label_files and res.missing_labels == 3
+    assert res.missing_label_dirs == [tmp_path / "labels" / "val"]
+    assert not (tmp_path / "labels").exists()  # the scan does not create a labels folder for its cache
+    lines = ds_mod.issue_lines("val", res.issues())
+    assert lines == [f"val: no label file for any of the 3 images ({tmp_path / 'labels' / 'val'} not found): "
+                     "every image counts as background"]
+    with pytest.raises(ds_mod.DataError, match=r"train: no label file for any of the 3 images \(expected e\.g\. "
+                       r".*labels/val/000\.txt \(folder not found\)\); training needs labels"):
+        ds_mod.require_labels(res, "train")
+    (tmp_path / "labels" / "val").mkdir(parents=True)
+    (tmp_path / "labels" / "val" / "001.txt").write_text("0 0.5 0.5 0.2 0.2\n")
+    res = scan_split(images, nc=1)
+    ds_mod.require_labels(res, "train")  # background images without label files are fine
+    assert not res.no_label_files and res.unlabelled == [images[0], images[2]]
+    assert ds_mod.issue_lines("val", res.issues()) == ["val: 2 of 3 images have no label file (background): "
+                                                        "000.jpg, 002.jpg"]
+
+
+def test_train_detector_summary_names_unreadable_and_unlabelled_images(tmp_path):
+    from typer.testing import CliRunner
+
+    from wtkit.cli import app
+
+    for i in range(5):
+        _jpeg(tmp_path, "train", f"{i:03d}", seed=i)
+    _jpeg(tmp_path, "train", "background", seed=9, label=None)
+    cut = _jpeg(tmp_path, "train", "cut", seed=8)
+    cut.write_bytes(cut.read_bytes()[:1500])
+    for i in range(2):
+        _jpeg(tmp_path, "val", f"{i:03d}", seed=20 + i, label=None)  # the val labels were never copied
+    (tmp_path / "data.yaml").write_text(f"path: {tmp_path}\ntrain: images/train\nval: images/val\nnames: [rotor]\n")
+    args = ["train-detector", "--data", str(tmp_path / "data.yaml"), "--weights", "scratch", "--cfg", "yolov5n",
+            "--epochs", "1", "--imgsz", "64", "--batch", "4", "--freeze", "0", "--device", "cpu", "--workers", "0",
+            "--no-plots", "--project", str(tmp_path / "runs"), "--name", "t"]
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 0, r.output
+    out = " ".join(r.output.split())
+    assert f"train: 1 of 7 images left out as unreadable: {cut}: truncated JPEG (no end-of-image marker)" in out
+    assert "train: 1 of 6 images have no label file (background): background.jpg" in out
+    assert (f"val: no label file for any of the 2 images ({tmp_path / 'labels' / 'val'} not found): every image "
+            "counts as background") in out
+    # no label file at all in the training split: refused with one line, before any run folder is made
+    (tmp_path / "data.yaml").write_text(f"path: {tmp_path}\ntrain: images/val\nval: images/val\nnames: [rotor]\n")
+    r = CliRunner().invoke(app, [*args[:-1], "t2"])
+    assert r.exit_code == 2 and "train: no label file for any of the 2 images" in r.output
+    assert len([ln for ln in r.output.splitlines() if ln.strip()]) == 1, r.output
+    assert not (tmp_path / "runs" / "t2").exists()

@@ -62,6 +62,55 @@ def test_seeded_episodes_are_deterministic_and_differ_between_seeds():
     b.close()
 
 
+def test_seek_episode_starts_that_episode_of_the_stream():
+    a, b = _make(), _make()
+    assert a.unwrapped.next_episode is None
+    a.reset(seed=7)
+    assert a.unwrapped.next_episode == (7, 1)
+    a.reset()
+    third, info = a.reset()
+    assert info["episode_seed"] == (7, 2)
+    b.unwrapped.seek_episode(7, 2)
+    assert b.unwrapped.next_episode == (7, 2)
+    obs, info = b.reset()
+    np.testing.assert_array_equal(obs, third)
+    assert info["episode_seed"] == (7, 2) and b.unwrapped.next_episode == (7, 3)
+    # the episodes after it follow on, and a seed still starts its stream at 0
+    np.testing.assert_array_equal(b.reset()[0], a.reset()[0])
+    b.reset(seed=7)
+    assert b.unwrapped.next_episode == (7, 1)
+    with pytest.raises(ValueError, match="seek_episode"):
+        b.unwrapped.seek_episode(7, -1)
+    a.close()
+    b.close()
+
+
+def test_trajectory_recorder_seek_episode_renumbers_the_recorded_episodes(tmp_path):
+    import json
+
+    from wtkit.rl.recording import TrajectoryRecorder
+
+    path = tmp_path / "trajectories.jsonl"
+    env = TrajectoryRecorder(_make(max_steps=2), path, every=2)
+    assert env.episode == -1
+
+    def fly(seed=None):
+        env.reset(seed=seed)
+        while not any(env.step(6)[2:4]):  # hover to the end of the episode
+            pass
+
+    env.seek_episode(3)
+    fly(seed=0)
+    assert env.episode == 3
+    assert not path.exists()  # episode 3 is not one of every 2nd
+    fly()
+    assert env.episode == 4
+    assert [json.loads(line)["episode"] for line in path.read_text().splitlines()] == [4]
+    with pytest.raises(ValueError, match="seek_episode"):
+        env.seek_episode(-1)
+    env.close()
+
+
 def test_flying_into_the_hub_collides_and_terminates():
     env = _make(
         start_distance_m=(40.0, 40.0),

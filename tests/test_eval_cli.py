@@ -73,7 +73,8 @@ def test_predictions_table_json_plots_and_saved_predictions(tmp_path: Path) -> N
         img = cv2.imread(str(out / "plots" / f"{name}.png"))
         assert img is not None and min(img.shape[:2]) > 300, name
     saved = json.loads((out / "saved.json").read_text())
-    assert len(saved) == 8 and {d["image_id"] for d in saved} == {f"{i:06d}" for i in range(4)}
+    # numeric stems: the integer ids of gen-data's instances files, as YOLOv5's --save-json writes them
+    assert len(saved) == 8 and {d["image_id"] for d in saved} == {0, 1, 2, 3}
     # the saved predictions re-score to the same numbers
     again = runner.invoke(
         app,
@@ -125,31 +126,30 @@ def test_cli_errors_are_one_line_exit_2(tmp_path: Path) -> None:
 
 
 class _FakeDetector:
-    """Stands in for wtkit.detect.Detector: one box per image, records batch sizes."""
+    """Stands in for wtkit.detect.Detector: one box per image (letterbox pixels), records batch shapes."""
+
+    imgsz, stride = 96, 32
 
     def __init__(self) -> None:
-        self.calls: list[int] = []
+        self.calls: list[tuple[int, ...]] = []
 
-    def predict(self, paths, batch_size):
-        from types import SimpleNamespace
+    def predict_tensor(self, batch):
+        import torch
 
-        self.calls.append(len(paths))
-        return [
-            SimpleNamespace(
-                xyxy=np.array([[36, 16, 60, 48]], np.float32), conf=np.array([0.8], np.float32), cls=np.array([0])
-            )
-            for _ in paths
-        ]
+        self.calls.append(tuple(batch.shape))
+        return [torch.tensor([[52.0, 32.0, 76.0, 64.0, 0.8, 0.0]]) for _ in range(batch.shape[0])]
 
 
-def test_predict_split_streams_in_batches(tmp_path: Path) -> None:
+def test_predict_split_streams_in_val_py_batches(tmp_path: Path) -> None:
     gt = GroundTruth.from_dataset(load_data_yaml(_dataset(tmp_path, n=5)), "val")
     det = _FakeDetector()
     seen = []
     preds = predict_split(det, gt, batch=2, progress=lambda d, t: seen.append((d, t)))
-    assert det.calls == [2, 2, 1]
+    # 96x64 images at 96: val.py's shape ceil([64/96 * 96/32, 96/32] + 0.5) * 32 = 96 x 128, padded 16 px each side
+    assert det.calls == [(2, 3, 96, 128), (2, 3, 96, 128), (1, 3, 96, 128)]
     assert seen == [(2, 5), (4, 5), (5, 5)]
     np.testing.assert_array_equal(preds.offsets, [0, 1, 2, 3, 4, 5])
+    np.testing.assert_allclose(preds.boxes, [[36, 16, 60, 48]] * 5)
 
 
 @pytest.mark.slow
@@ -207,3 +207,67 @@ def test_weights_end_to_end_with_a_tiny_checkpoint(tmp_path: Path) -> None:
     rescored = json.loads((out / "m2.json").read_text())
     for proto, key in (("yolo", "map"), ("yolo", "map50"), ("yolo", "precision"), ("coco", "map"), ("coco", "ar100")):
         assert rescored[proto][key] == pytest.approx(report[proto][key], abs=1e-12), (proto, key)
+
+
+@pytest.fixture(scope="module")
+def rendered_wide(tmp_path_factory) -> Path:
+    """4 rendered 16:9 images (192x108) and one portrait crop without a label file (mixed aspect ratios)."""
+    from wtkit.data.genconfig import load_gen_config
+    from wtkit.data.generate import generate_dataset
+
+    root = tmp_path_factory.mktemp("wide")
+    cfg = load_gen_config(None, {"num_images": 4, "seed": 2, "resolution": (192, 108), "splits": (0.0, 1.0, 0.0),
+                                 "scene": {"camera": {"rotor_px": [40.0, 90.0]}}})
+    generate_dataset(cfg, root / "ds", workers=1)
+    img = cv2.imread(str(root / "ds" / "images" / "val" / "000000.jpg"))
+    # "0" sorts first by name, last by aspect ratio
+    cv2.imwrite(str(root / "ds" / "images" / "val" / "0.jpg"), cv2.resize(img[:, 40:112], (60, 96)))
+    return root / "ds" / "data.yaml"
+
+
+def test_eval_weights_reproduces_the_training_validation(rendered_wide: Path, tmp_path: Path) -> None:
+    """eval --map --weights scores what the trainer's validation (val.py's rect batches) scores."""
+    torch = pytest.importorskip("torch")
+    from wtkit.data.dataset import YoloDataset, make_loader
+    from wtkit.data.yolo import list_images
+    from wtkit.detect import Detector
+    from wtkit.detect.validate import validate
+    from wtkit.eval.run import MapEvalConfig, run_map_eval
+
+    weights = Path(__file__).resolve().parents[1] / "weights" / "wtkit-yolov5s-turbine.pt"
+    spec = load_data_yaml(rendered_wide)
+    report = run_map_eval(MapEvalConfig(data=rendered_wide, split="val", weights=str(weights), imgsz=160, batch=4,
+                                        device="cpu", save_predictions=tmp_path / "p.json"))
+    # the trainer's validation path: rect dataset (batch of the loader), loader, validate()
+    model = Detector(str(weights), imgsz=160, device="cpu").model  # loaded as eval loads it
+    images = list_images(spec, "val")
+    val_ds = YoloDataset(images, spec.nc, 160, augment=False, rect=True, batch_size=4, stride=32, workers=1)
+    assert sorted({tuple(s) for s in val_ds.shapes.tolist()}) == [(128, 192), (192, 128)]  # val.py: ceil(x + 0.5)
+    out = validate(model, make_loader(val_ds, 4, 0), spec.names, torch.device("cpu"),
+                   gt=GroundTruth.from_dataset(spec, "val"))
+    ours, theirs = report.result, out.result
+    assert ours.predictions == theirs.predictions > 20
+    for a, b in ((ours.yolo.map50, theirs.yolo.map50), (ours.yolo.map, theirs.yolo.map),
+                 (ours.yolo.precision, theirs.yolo.precision), (ours.yolo.recall, theirs.yolo.recall),
+                 (ours.coco.map, theirs.coco.map), (ours.coco.ar100, theirs.coco.ar100)):
+        assert a == pytest.approx(b, abs=1e-6)
+    assert 0.2 < ours.yolo.map50 <= 1.0
+
+
+def test_weights_refuse_a_truncated_image_before_inference(tmp_path: Path) -> None:
+    torch = pytest.importorskip("torch")
+    from wtkit.detect.model import YOLOv5
+    from wtkit.detect.weights import save_checkpoint
+
+    torch.manual_seed(0)
+    ckpt = save_checkpoint(tmp_path / "tiny.pt", YOLOv5("n", nc=2, names=["rotor", "tower"]), names=["rotor", "tower"],
+                           imgsz=64)
+    data = _dataset(tmp_path / "ds", n=3)
+    cut = tmp_path / "ds" / "images" / "val" / "000001.jpg"
+    cut.write_bytes(cut.read_bytes()[:600])  # OpenCV's imread would decode it with grey rows
+    out = tmp_path / "out" / "p.json"
+    args = ["eval", "--map", "--data", str(data), "--weights", str(ckpt), "--imgsz", "64", "--device", "cpu",
+            "--save-predictions", str(out)]
+    line = _error_line(runner.invoke(app, args))
+    assert f"{cut}: truncated JPEG (no end-of-image marker)" in line
+    assert not out.exists()

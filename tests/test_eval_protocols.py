@@ -316,3 +316,24 @@ def test_agrees_with_pycocotools(seed: int) -> None:
 
 def test_iou_thresholds_are_exact() -> None:
     np.testing.assert_allclose(IOU_THRESHOLDS, [0.5 + 0.05 * i for i in range(10)], atol=1e-15)
+
+
+def test_32px_box_read_back_from_yolo_labels_is_small_as_its_exact_pixel_box(tmp_path) -> None:
+    import cv2
+
+    from wtkit.data.labels import yolo_line
+    from wtkit.data.yolo import load_data_yaml
+
+    (tmp_path / "images").mkdir()
+    (tmp_path / "labels").mkdir()
+    cv2.imwrite(str(tmp_path / "images" / "a.png"), np.zeros((300, 300, 3), np.uint8))
+    box = (10, 10, 42, 42)  # 32 x 32 pixels: area 32² exactly, COCO "small" (and "medium": both ranges are closed)
+    (tmp_path / "labels" / "a.txt").write_text(yolo_line(0, box, 300, 300) + "\n")  # 0.106667 wide: 32.0001 px
+    (tmp_path / "data.yaml").write_text("val: images\nnames: [rotor, tower, blade]\n")
+    gt = GroundTruth.from_dataset(load_data_yaml(tmp_path / "data.yaml"), "val")
+    preds = Predictions.from_arrays(gt, {"a": (np.array([box], float), np.array([0.9]), np.array([0]))})
+    gt_data, _ = coco_datasets(gt, preds, NAMES)
+    assert gt_data["annotations"][0]["area"] == 1024.0
+    r = evaluate(gt, preds, NAMES)
+    assert r.coco.map_small == pytest.approx(1.0) and r.coco.map_medium == pytest.approx(1.0)
+    assert r.coco.map_large == -1

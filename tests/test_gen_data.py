@@ -179,7 +179,7 @@ def test_coco_loads_in_pycocotools_and_equals_yolo(dataset: Path) -> None:
         assert sorted(coco.getCatIds()) == [0, 1, 2]
         assert [c["name"] for c in coco.loadCats([0, 1, 2])] == list(CLASS_NAMES)
         images = coco.loadImgs(coco.getImgIds())
-        assert [im["id"] for im in images] == list(range(1, len(images) + 1))
+        assert [im["id"] for im in images] == [int(Path(im["file_name"]).stem) for im in images]  # = saved predictions
         assert len(images) == len(list((dataset / "images" / split).glob("*.jpg")))
         ann_ids = sorted(coco.getAnnIds())
         assert ann_ids == list(range(1, len(ann_ids) + 1))

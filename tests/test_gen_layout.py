@@ -81,3 +81,28 @@ def test_atomic_open_streams_keeps_target_on_error_and_uses_umask(tmp_path: Path
     os.umask(mask)
     assert target.stat().st_mode & 0o777 == 0o666 & ~mask
     assert atomic_write_bytes(tmp_path / "x", b"1", fsync=False).stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_test_only_dataset_writes_every_split_key_as_yolov5_needs(tmp_path: Path) -> None:
+    import yaml
+
+    from wtkit.data.genconfig import load_gen_config
+    from wtkit.data.generate import generate_dataset
+    from wtkit.data.yolo import list_images, load_data_yaml
+    from wtkit.errors import DataError
+
+    cfg = load_gen_config(None, {"num_images": 2, "seed": 1, "resolution": (48, 32), "splits": (0.0, 0.0, 1.0)})
+    generate_dataset(cfg, tmp_path / "ds", workers=1)
+    data = yaml.safe_load((tmp_path / "ds" / "data.yaml").read_text())
+    # YOLOv5's check_dataset: the keys train, val and names must exist, and the val paths must exist
+    assert {"train", "val", "test", "names"} <= set(data)
+    root = Path(data["path"])
+    for split in ("train", "val", "test"):
+        assert data[split] == f"images/{split}"
+        assert (root / "images" / split).is_dir() and (root / "labels" / split).is_dir()
+    assert sorted(p.name for p in (root / "images" / "test").iterdir()) == ["000000.jpg", "000001.jpg"]
+    assert not any((root / "images" / "val").iterdir())
+    spec = load_data_yaml(tmp_path / "ds" / "data.yaml")
+    assert len(list_images(spec, "test")) == 2
+    with pytest.raises(DataError, match="val: no images found in"):
+        list_images(spec, "val")

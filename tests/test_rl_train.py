@@ -27,9 +27,10 @@ def run(tmp_path_factory):
         env_config=str(cfg_path),
         project=str(root / "runs"),
         name="t",
-        checkpoint_every=250,
-        eval_every=250,
+        checkpoint_every=200,
+        eval_every=100,
         eval_episodes=1,
+        trajectory_every=3,
     )
     calls = []
     result = train_policy(cfg, progress=lambda done, total, fps: calls.append((done, total)))
@@ -39,17 +40,24 @@ def run(tmp_path_factory):
 def test_training_writes_a_loadable_run(run):
     from stable_baselines3 import DQN
 
+    from wtkit.rl.policy_io import load_dqn, read_policy_file
+
     cfg, result, calls = run
     d = result.run_dir
     assert result.timesteps == 500 and result.model_path == d / "model.zip"
     assert calls[-1] == (500, 500)
-    model = DQN.load(str(result.model_path), device="cpu", custom_objects={"replay_buffer_class": None})
+    model = load_dqn(result.model_path)
     assert model.observation_space.shape == (OBS_DIM,)
-    assert model.exploration_final_eps == pytest.approx(0.01)
     action, _ = model.predict(np.zeros(OBS_DIM, np.float32), deterministic=True)
     assert 0 <= int(action) < 7
+    # still a stable-baselines3 zip (for tools that trust it), with the run's settings inside
+    sb3 = DQN.load(str(result.model_path), device="cpu", custom_objects={"replay_buffer_class": None})
+    assert sb3.exploration_final_eps == pytest.approx(0.01)
+    inside = read_policy_file(result.model_path).wtkit
+    assert inside["format"] == "wtkit-dqn" and inside["net_arch"] == [128, 128] and inside["n_actions"] == 7
     meta = json.loads((d / "env_config.json").read_text())
     assert meta["perception"] == "oracle" and meta["env_config"]["width"] == 160
+    assert inside["run"] == meta
     lines = (d / "monitor.csv").read_text().splitlines()
     assert len(lines) > 2 and sum(int(ln.split(",")[1]) for ln in lines[2:]) <= 500
     assert (d / "trajectories.jsonl").is_file()
@@ -57,44 +65,126 @@ def test_training_writes_a_loadable_run(run):
     assert (d / "best_model.zip").read_bytes() == result.model_path.read_bytes()
     assert (d / "last_model.zip").is_file()
     rows = (d / "validation.csv").read_text().splitlines()
-    assert rows[0].startswith("timesteps,success_rate") and [r.split(",")[0] for r in rows[1:]] == ["250", "500"]
-    assert sorted(p.name for p in (d / "checkpoints").glob("rl_model_*_steps.zip")) == [
-        "rl_model_250_steps.zip",
+    assert rows[0].startswith("timesteps,success_rate")
+    assert [r.split(",")[0] for r in rows[1:]] == ["100", "200", "300", "400", "500"]
+    # every checkpoint_every steps and at the end, each with its replay buffer (no pickle)
+    assert sorted(p.name for p in (d / "checkpoints").iterdir()) == [
+        "rl_model_200_steps.zip",
+        "rl_model_400_steps.zip",
         "rl_model_500_steps.zip",
+        "rl_model_replay_buffer_200_steps.npz",
+        "rl_model_replay_buffer_400_steps.npz",
+        "rl_model_replay_buffer_500_steps.npz",
     ]
     assert list((d / "tb").iterdir())
     for name in ("fig4_center_reward", "fig5_episode_length", "fig6_episode_reward", "fig7_trajectories"):
         assert (d / "plots" / f"{name}.png").stat().st_size > 1000
 
 
-def test_resume_continues_from_the_checkpoint(run):
+def _monitor_rows(path):
+    """monitor.csv without its header and wall-clock column: (return, length, is_success) per episode."""
+    rows = [ln.split(",") for ln in path.read_text().splitlines()[2:]]
+    return [(r[0], r[1], r[3]) for r in rows]
+
+
+def _same_policy(a, b):
+    import torch
+
+    from wtkit.rl.policy_io import read_policy_file
+
+    fa, fb = read_policy_file(a, optimizer=True), read_policy_file(b, optimizer=True)
+    assert fa.policy.keys() == fb.policy.keys()
+    same = all(torch.equal(fa.policy[k], fb.policy[k]) for k in fa.policy)
+    sa, sb = fa.optimizer["state"], fb.optimizer["state"]
+    same = same and sa.keys() == sb.keys()
+    return same and all(torch.equal(sa[i][k], sb[i][k]) for i in sa for k in ("exp_avg", "exp_avg_sq"))
+
+
+def test_killed_run_resumes_exactly(run, tmp_path):
+    """A run killed after a checkpoint and resumed writes what the uninterrupted run wrote."""
     from wtkit.config import replace
+    from wtkit.rl.policy_io import read_policy_file
     from wtkit.rl.train import train_policy
 
     cfg, result, _ = run
-    d = result.run_dir
-    # the validation record goes on: rows up to the checkpoint (500) are kept, later ones dropped,
-    # and best_model.zip is only replaced by a policy that beats every row so far
-    rows = (d / "validation.csv").read_text().splitlines()
-    rows[1] = "250,1.0000,1000000.0,10.00"
-    (d / "validation.csv").write_text("\n".join([*rows, "600,0.0000,0.0,30.00"]) + "\n")
-    best = (d / "best_model.zip").read_bytes()
-    more = train_policy(replace(cfg, steps=750, resume=True, plots=False))
-    assert 750 <= more.timesteps < 754 and more.run_dir == d  # DQN collects train_freq steps at a time
-    kept = (d / "validation.csv").read_text().splitlines()
-    assert kept[1] == "250,1.0000,1000000.0,10.00" and kept[2] == rows[2]
-    assert [r.split(",")[0] for r in kept[1:]] == ["250", "500", "750"]
-    assert (d / "best_model.zip").read_bytes() == best == more.model_path.read_bytes()
+    ref = result.run_dir
+    again = replace(cfg, project=str(tmp_path), plots=False)
+
+    class Killed(Exception):
+        pass
+
+    def kill(done, total, fps):
+        if done == 330:  # after the 200-step checkpoint and the 300-step validation
+            raise Killed
+
+    with pytest.raises(Killed):
+        train_policy(again, progress=kill)
+    d = tmp_path / "t"
+    assert latest_names(d) == ["rl_model_200_steps.zip"]
+    assert [r.split(",")[0] for r in (d / "validation.csv").read_text().splitlines()[1:]] == ["100", "200", "300"]
+    at_checkpoint = read_policy_file(d / "checkpoints/rl_model_200_steps.zip").wtkit["training"]["files"]
+    for name in ("monitor.csv", "trajectories.jsonl"):  # episodes finished after the checkpoint
+        assert (d / name).stat().st_size > at_checkpoint[name], name
+    out = train_policy(replace(again, resume=True))
+    assert out.timesteps == 500
+    for name in ("validation.csv", "trajectories.jsonl"):
+        assert (d / name).read_bytes() == (ref / name).read_bytes(), name
+    assert _monitor_rows(d / "monitor.csv") == _monitor_rows(ref / "monitor.csv")
+    for name in ("model.zip", "best_model.zip", "last_model.zip", "checkpoints/rl_model_500_steps.zip"):
+        assert _same_policy(d / name, ref / name), name
+    for step in (400, 500):
+        buf = f"checkpoints/rl_model_replay_buffer_{step}_steps.npz"
+        assert (d / buf).read_bytes() == (ref / buf).read_bytes(), buf
+        mine = read_policy_file(d / f"checkpoints/rl_model_{step}_steps.zip").wtkit["training"]
+        theirs = read_policy_file(ref / f"checkpoints/rl_model_{step}_steps.zip").wtkit["training"]
+        clock = ("ep_info_buffer", "files")  # wall-clock times (monitor.csv's t column)
+        assert {k: v for k, v in mine.items() if k not in clock} == {k: v for k, v in theirs.items() if k not in clock}
+    meta, ref_meta = json.loads((d / "env_config.json").read_text()), json.loads((ref / "env_config.json").read_text())
+    for key in ("project", "plots"):  # the only settings of this run that differ
+        meta["train"].pop(key), ref_meta["train"].pop(key)
+    assert meta == ref_meta
+    assert json.loads((d / "summary.json").read_text())["episodes"] == out.episodes == result.episodes
+    # a new total continues from the end
+    more = train_policy(replace(again, steps=600, resume=True))
+    assert more.timesteps == 600
+    assert [r.split(",")[0] for r in (d / "validation.csv").read_text().splitlines()[1:]][-2:] == ["500", "600"]
+
+
+def latest_names(run_dir):
+    return sorted(p.name for p in (run_dir / "checkpoints").glob("rl_model_*_steps.zip"))
+
+
+def test_resume_keeps_the_run_settings(run, tmp_path):
+    import shutil
+
+    from wtkit.config import replace
+    from wtkit.errors import ConfigError
+    from wtkit.rl.checkpoint import latest_checkpoint, resume_config
+    from wtkit.rl.train import train_policy
+
+    cfg, result, _ = run
+    d = tmp_path / "t"
+    shutil.copytree(result.run_dir, d)
+    with pytest.raises(ConfigError, match="seed: 5 differs from the run's 0"):
+        train_policy(replace(cfg, project=str(tmp_path), seed=5, resume=True))
+    with pytest.raises(ConfigError, match="steps: .* is at 500 steps, beyond --steps 400"):
+        train_policy(replace(cfg, project=str(tmp_path), steps=400, resume=True))
+    # options left at their defaults take the run's values, steps too
+    stored = json.loads((d / "env_config.json").read_text())["train"]
+    defaults = replace(cfg, steps=15_000, checkpoint_every=2_500, eval_every=1_000)
+    resumed = resume_config(defaults, stored, latest_checkpoint(d))
+    assert (resumed.checkpoint_every, resumed.eval_every, resumed.steps) == (200, 100, 500)
+    assert resume_config(replace(defaults, steps=900), stored, latest_checkpoint(d)).steps == 900
 
 
 def test_init_from_copies_the_q_network(run, tmp_path):
     import dataclasses
 
     import torch
-    from stable_baselines3.common.save_util import load_from_zip_file
 
     from wtkit.config import replace
     from wtkit.errors import ConfigError
+    from wtkit.rl.policy_io import read_policy_state
     from wtkit.rl.train import train_policy
 
     cfg, result, _ = run
@@ -103,18 +193,18 @@ def test_init_from_copies_the_q_network(run, tmp_path):
     warm = replace(cfg, steps=40, project=str(tmp_path), name="warm", init_from=str(trained),
                    exploration_initial_eps=0.1, eval_every=0, plots=False)
     out = train_policy(warm)
-    _, src, _ = load_from_zip_file(str(trained), device="cpu", load_data=False)
-    _, dst, _ = load_from_zip_file(str(out.model_path), device="cpu", load_data=False)
-    assert src["policy"].keys() == dst["policy"].keys()
-    for k in src["policy"]:
-        assert torch.equal(src["policy"][k], dst["policy"][k]), k
+    src, dst = read_policy_state(trained), read_policy_state(out.model_path)
+    assert src.keys() == dst.keys()
+    for k in src:
+        assert torch.equal(src[k], dst[k]), k
     cold = train_policy(dataclasses.replace(warm, name="cold", init_from=None))
-    _, other, _ = load_from_zip_file(str(cold.model_path), device="cpu", load_data=False)
-    assert not all(torch.equal(src["policy"][k], other["policy"][k]) for k in src["policy"])
+    other = read_policy_state(cold.model_path)
+    assert not all(torch.equal(src[k], other[k]) for k in src)
     bad = tmp_path / "bad.zip"
     bad.write_bytes(b"not a zip")
-    with pytest.raises(ConfigError, match="init_from: cannot read"):
+    with pytest.raises(ConfigError, match="init_from: .*bad.zip: not a policy zip"):
         train_policy(replace(warm, name="bad", init_from=str(bad)))
+    assert not (tmp_path / "bad").exists()  # refused before the run folder was made
     with pytest.raises(ConfigError, match="init_from: .*file not found"):
         replace(warm, init_from=str(tmp_path / "missing.zip"))
 
@@ -245,3 +335,72 @@ def test_cli_errors_are_one_line(tmp_path):
     r = CliRunner().invoke(app, ["train-policy", "--perception", "yolo", "--project", str(tmp_path)])
     assert r.exit_code == 2
     assert "weights" in r.output
+
+
+def _snapshot(folder):
+    return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def not_a_turbine_detector(tmp_path_factory):
+    from wtkit.detect.model import YOLOv5
+    from wtkit.detect.weights import save_checkpoint
+
+    path = tmp_path_factory.mktemp("det") / "coco.pt"
+    return save_checkpoint(path, YOLOv5("n", nc=2, names=["person", "car"]), names=["person", "car"], imgsz=320)
+
+
+@pytest.mark.parametrize("resume", [False, True])
+def test_refused_options_leave_an_existing_run_untouched(run, tmp_path, resume, not_a_turbine_detector):
+    import shutil
+
+    _, result, _ = run
+    project = tmp_path / "runs"
+    shutil.copytree(result.run_dir, project / "t")
+    before = _snapshot(project / "t")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    bad_yaml = tmp_path / "bad.yaml"
+    bad_yaml.write_text("width: [1, 2\n")
+    cases = {
+        "weights": ["--perception", "yolo", "--weights", str(bad)],
+        "oracle with weights": ["--weights", str(bad)],
+        "not a rotor detector": ["--perception", "yolo", "--weights", str(not_a_turbine_detector)],
+        "device": ["--device", "cuda:99"],
+        "config": ["--config", str(bad_yaml)],
+        "init_from": ["--init-from", str(bad)],
+    }
+    for case, args in cases.items():
+        cmd = ["train-policy", "--name", "t", "--project", str(project), "--steps", "600", *args]
+        r = CliRunner().invoke(app, cmd + (["--resume"] if resume else []))
+        assert r.exit_code == 2, (case, r.output)
+        assert len(r.output.strip().splitlines()) == 1 and "Traceback" not in r.output, (case, r.output)
+        assert _snapshot(project / "t") == before, case
+    r = CliRunner().invoke(app, ["train-policy", "--name", "t", "--project", str(project), "--perception", "yolo",
+                                 "--weights", str(not_a_turbine_detector)])
+    assert "class 0 is 'person', expected 'rotor'" in r.output
+
+
+def test_unreadable_checkpoint_is_refused_untouched(run, tmp_path):
+    import shutil
+
+    _, result, _ = run
+    project = tmp_path / "runs"
+    shutil.copytree(result.run_dir, project / "t")
+    (project / "t/checkpoints/rl_model_500_steps.zip").write_bytes(b"PK\x03\x04 truncated")
+    before = _snapshot(project / "t")
+    cmd = ["train-policy", "--name", "t", "--project", str(project), "--resume", "--steps", "600"]
+    r = CliRunner().invoke(app, cmd)
+    assert r.exit_code == 2 and "rl_model_500_steps.zip" in r.output and len(r.output.strip().splitlines()) == 1
+    assert _snapshot(project / "t") == before
+
+
+def test_monitor_files_are_where_resume_truncates_them(tmp_path):
+    import gymnasium
+    from stable_baselines3.common.monitor import Monitor
+
+    from wtkit.rl.checkpoint import run_files
+
+    for path in run_files(tmp_path, 3)[::2]:
+        Monitor(gymnasium.make("CartPole-v1"), str(path)).close()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in run_files(tmp_path, 3)[::2])

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import types
 import typing
 from collections.abc import Mapping
@@ -29,8 +30,14 @@ def load_yaml_mapping(path: str | Path) -> dict[str, Any]:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a folder, expected a YAML file") from None
     except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+        raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); save it as UTF-8"
+        ) from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -171,9 +178,38 @@ def check_range(field: str, value: tuple[float, float], lo: float | None = None,
         raise ConfigError(f"{field}: {vmax:g} is above {hi:g} (expected values <= {hi:g})")
 
 
+def _num(value: float) -> str:
+    """A number as a message shows it: integers in full (``100000000000``), floats with ``:g``."""
+    return str(value) if isinstance(value, int) else f"{value:g}"
+
+
 def check_value(field: str, value: float, lo: float | None = None, hi: float | None = None) -> None:
-    """Validate a scalar inside ``[lo, hi]`` (either bound optional)."""
+    """Validate a scalar inside ``[lo, hi]`` (either bound optional); NaN is never inside."""
+    if isinstance(value, float) and math.isnan(value):
+        bounds = [f">= {_num(lo)}"] if lo is not None else []
+        bounds += [f"<= {_num(hi)}"] if hi is not None else []
+        expected = " ".join(["a number", " and ".join(bounds)]) if bounds else "a number"
+        raise ConfigError(f"{field}: nan is not a number (expected {expected})")
     if lo is not None and value < lo:
-        raise ConfigError(f"{field}: {value:g} is below {lo:g} (expected a value >= {lo:g})")
+        raise ConfigError(f"{field}: {_num(value)} is below {_num(lo)} (expected a value >= {_num(lo)})")
     if hi is not None and value > hi:
-        raise ConfigError(f"{field}: {value:g} is above {hi:g} (expected a value <= {hi:g})")
+        raise ConfigError(f"{field}: {_num(value)} is above {_num(hi)} (expected a value <= {_num(hi)})")
+
+
+DEVICES = "auto, cpu, cuda or cuda:N"
+"""The device names every command and config accepts (``--device``)."""
+
+_DEVICE_RE = re.compile(r"auto|cpu|cuda(:\d+)?")
+
+
+def check_device(field: str, value: object) -> str:
+    """Validate the spelling of a device name (``auto``, ``cpu``, ``cuda``, ``cuda:N``); CUDA is not queried.
+
+    :func:`wtkit.detect.weights.select_device` resolves a checked name to a ``torch.device``.
+
+    Returns:
+        ``value`` unchanged.
+    """
+    if not isinstance(value, str) or not _DEVICE_RE.fullmatch(value):
+        raise ConfigError(f"{field}: {value!r} is not a device (expected {DEVICES})")
+    return value

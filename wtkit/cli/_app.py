@@ -10,14 +10,17 @@ from typing import Any, TypeVar
 import typer
 from rich.console import Console
 from rich.logging import RichHandler
+from rich.text import Text
 
 from wtkit import __version__
 from wtkit.errors import WtkitError
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-console = Console()
-err_console = Console(stderr=True)
+# Markup off: file names, option values and class names are printed as they are ("[/x]" and
+# "[min, max]" stay literal). Styling goes through ``style=`` or ``rich.text.Text``, never markup.
+console = Console(markup=False)
+err_console = Console(stderr=True, markup=False)
 
 app = typer.Typer(
     name="wtkit",
@@ -58,13 +61,28 @@ def setup_logging(level: int) -> None:
 
 
 def fail(message: str) -> typer.Exit:
-    """Print one red error line and return the exit (code 2) to raise."""
-    err_console.print(f"[bold red]error:[/] {message}", markup=True, highlight=False, soft_wrap=True)
+    """Print one red error line and return the exit (code 2) to raise.
+
+    The message is plain text: brackets, backslashes and anything else in it are shown as they are.
+    """
+    line = Text.assemble(("error:", "bold red"), " ", message.strip().replace("\n", " "))
+    err_console.print(line, highlight=False, soft_wrap=True)
     return typer.Exit(code=2)
 
 
+def os_error_message(exc: OSError) -> str:
+    """``"<file>: <reason>"`` for an ``OSError`` (both file names of a failed rename)."""
+    reason = exc.strerror or str(exc)
+    names = [str(n) for n in (exc.filename, exc.filename2) if n is not None]
+    return f"{' -> '.join(names)}: {reason}" if names else reason
+
+
 def handles_errors(func: F) -> F:
-    """Decorator for commands: a ``WtkitError`` becomes one red line and exit code 2."""
+    """Decorator for commands: a ``WtkitError`` becomes one red line and exit code 2.
+
+    So does an ``OSError`` the checks did not foresee (a disk that fills up, a file that vanished,
+    a folder made read-only during the run): one line naming the file and the system's reason.
+    """
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -72,5 +90,7 @@ def handles_errors(func: F) -> F:
             return func(*args, **kwargs)
         except WtkitError as exc:
             raise fail(str(exc)) from None
+        except OSError as exc:
+            raise fail(os_error_message(exc)) from None
 
     return wrapper  # type: ignore[return-value]

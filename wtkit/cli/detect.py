@@ -19,7 +19,8 @@ def detect(
         str, typer.Argument(metavar="SOURCE", help="Image, folder, glob pattern (quote it) or video file.")
     ],
     weights: Annotated[
-        str, typer.Option("--weights", "-w", help="Checkpoint path, hub name (yolov5n … yolov5x) or URL.")
+        str,
+        typer.Option("--weights", "-w", help="Checkpoint path, hub name (yolov5n … yolov5x), URL or .onnx export."),
     ],
     imgsz: Annotated[int, typer.Option("--imgsz", help="Inference size in pixels (multiple of 32).")] = 640,
     conf: Annotated[float, typer.Option("--conf", help="Confidence threshold.")] = 0.25,
@@ -45,7 +46,14 @@ def detect(
 ) -> None:
     """Detect turbine parts (or any trained classes) and draw the boxes."""
     from wtkit.detect.run import DetectConfig, run_detect
+    from wtkit.errors import ConfigError
+    from wtkit.fsio import check_writable
 
+    if not source.strip():
+        raise ConfigError("SOURCE: empty (expected an image, a folder, a glob pattern or a video file)")
+    check_writable(out if out is not None else Path("runs") / "detect", is_dir=True, field="--out")
+    if weights_dir is not None:
+        check_writable(weights_dir, is_dir=True, field="--weights-dir")
     cfg = DetectConfig(
         source=source,
         weights=weights,

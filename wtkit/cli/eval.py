@@ -24,7 +24,10 @@ def eval_command(
         bool, typer.Option("--map", help="Score detections: COCO mAP (headline) and the YOLOv5 val.py protocol.")
     ] = False,
     data: Annotated[
-        Path | None, typer.Option("--data", help="YOLOv5 data.yaml of the dataset.", exists=True, dir_okay=False)
+        Path | None,
+        typer.Option(
+            "--data", help="YOLOv5 data.yaml of the dataset, or a COCO instances .json.", exists=True, dir_okay=False
+        ),
     ] = None,
     split: Annotated[str, typer.Option("--split", help="Split to score: train, val or test.")] = "val",
     weights: Annotated[
@@ -90,6 +93,15 @@ def eval_command(
     ] = False,
 ) -> None:
     """Evaluate detections on a labelled dataset split ([bold]--map[/]) or a DQN policy ([bold]--policy[/])."""
+    from wtkit.fsio import check_writable
+
+    for option, path, is_dir in (
+        ("--json-out", json_out, False),
+        ("--plots", plots, True),
+        ("--save-predictions", save_predictions, False),
+    ):
+        if path is not None:  # refused now, not after the inference or the episodes
+            check_writable(path, is_dir=is_dir, field=option)
     if policy is not None:
         from wtkit.cli.policy import eval_policy_command
 
@@ -201,4 +213,4 @@ def _print_result(r: EvalResult) -> None:
         highlight=False,
     )
     if r.dropped:
-        console.print(f"[yellow]{r.dropped} predictions for images not in the split were dropped[/]")
+        console.print(f"{r.dropped} predictions for images not in the split were dropped", style="yellow")

@@ -21,7 +21,9 @@ class PerceptionMode(str, Enum):
 @app.command("train-policy")
 @handles_errors
 def train_policy(
-    steps: Annotated[int, typer.Option(help="Environment steps to train for.")] = 15_000,
+    steps: Annotated[
+        int, typer.Option(help="Environment steps to train for (with --resume: the run's, or a new total).")
+    ] = 15_000,
     perception: Annotated[
         PerceptionMode, typer.Option(help="oracle: rotor box from the segmentation mask; yolo: from the detector.")
     ] = PerceptionMode.oracle,
@@ -37,7 +39,14 @@ def train_policy(
     project: Annotated[Path, typer.Option(help="Folder of policy runs.")] = Path("runs/policy"),
     name: Annotated[str | None, typer.Option(help="Run name (default: the next free exp, exp2, ...).")] = None,
     device: Annotated[str, typer.Option(help="auto, cpu or cuda for the DQN.")] = "auto",
-    resume: Annotated[bool, typer.Option("--resume", help="Continue PROJECT/NAME from its newest checkpoint.")] = False,
+    resume: Annotated[
+        bool,
+        typer.Option(
+            "--resume",
+            help="Continue PROJECT/NAME exactly from its newest checkpoint, with the run's own settings "
+            "(--steps, --device and --plots may change).",
+        ),
+    ] = False,
     constant_obs: Annotated[
         bool, typer.Option("--constant-obs", help="Feed the DQN zeros (the authors' code's behaviour, for comparison).")
     ] = False,
@@ -61,6 +70,9 @@ def train_policy(
 
     if resume and name is None:
         raise typer.BadParameter("--resume needs --name (the run to continue)", param_hint="--resume")
+    from wtkit.fsio import check_writable
+
+    check_writable(project / name if name else project, is_dir=True, field="--project")
     cfg = TrainConfig(
         steps=steps,
         perception=perception.value,
@@ -104,6 +116,14 @@ def train_policy(
     console.print(table)
 
 
+def _resolved_device(device: str) -> str:
+    """``--device`` through the one resolver: an unknown name or a missing GPU is one line."""
+    from wtkit.config import check_device
+    from wtkit.detect.weights import select_device
+
+    return str(select_device(check_device("device", device)))
+
+
 def eval_policy_command(
     policy: Path,
     episodes: int,
@@ -132,9 +152,9 @@ def eval_policy_command(
         constant_policy=str(constant_policy) if constant_policy else None,
         compare_policies=tuple(str(q) for q in compare_policies),
         ensemble=ensemble,
-        device="cpu" if device == "auto" else device,
+        device="cpu" if device == "auto" else _resolved_device(device),
     )
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    columns = (TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     with Progress(*columns, console=console, transient=True) as bar:
         tasks: dict[str, int] = {}
 

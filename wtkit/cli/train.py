@@ -61,11 +61,20 @@ def train_detector(
     """Train a YOLOv5 detector (transfer learning with a frozen backbone by default)."""
     from wtkit.detect.train import TrainConfig, TrainProgress, dist_env
     from wtkit.detect.train import train_detector as run
+    from wtkit.fsio import check_writable
 
     if path is not None and not resume:
         raise ConfigError(f"unexpected argument {path} (to resume a run: --resume {path})")
     if data is None and not resume:
         raise ConfigError("--data: missing (the dataset's data.yaml)")
+    if seed < 0:
+        raise ConfigError(f"--seed: {seed} is below 0 (expected a value >= 0)")
+    if name.strip() in ("", ".", ".."):
+        raise ConfigError(f"--name: {name!r} is not a run name (expected a folder name like exp)")
+    if path is not None:  # the run folder of PATH (RUN/weights/last.pt)
+        check_writable(path.resolve().parent.parent, is_dir=True, field="--resume")
+    else:
+        check_writable(project, is_dir=True, field="--project")
     config = TrainConfig(
         data=str(data or ""), weights=weights, cfg=cfg, hyp=str(hyp) if hyp else None,
         epochs=50 if epochs is None else epochs, imgsz=imgsz,
@@ -107,3 +116,8 @@ def train_detector(
     stop = " (early stop)" if result.stopped_early else ""
     console.print(f"{result.epochs_completed} epochs{stop} in {result.seconds:.0f}s; best epoch {result.best_epoch}; "
                   f"weights: {result.best}")
+    from wtkit.data.dataset import issue_lines
+
+    for split, issues in result.data_issues.items():  # unreadable images left out, images without labels
+        for line in issue_lines(split, issues):
+            console.print(line, style="yellow", highlight=False, soft_wrap=True)

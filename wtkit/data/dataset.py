@@ -6,8 +6,9 @@ are letterboxed into per-batch "rect" shapes (multiples of the stride, aspect ra
 
 A sample's randomness comes from ``numpy.random.default_rng([seed, epoch, index])``, so it does not
 depend on worker processes, batch order or resuming. Images and labels are checked once and the
-result is cached beside the labels (``labels/<split>.wtkit-cache.json``); corrupt images and label
-files are left out and counted, never fatal.
+result is cached beside the labels (``labels/<split>.wtkit-cache.json``); corrupt images (also
+JPEGs cut short, which OpenCV would decode with grey rows) and label files are left out, counted
+and named, never fatal; images without a label file are kept as background and named too.
 """
 
 from __future__ import annotations
@@ -27,14 +28,16 @@ import numpy as np
 import torch
 
 from wtkit.data import augment as aug
-from wtkit.data.yolo import label_path, read_labels
+from wtkit.data.yolo import check_image_complete, label_path, read_labels
 from wtkit.detect.hyp import Hyp
 from wtkit.errors import DataError
-from wtkit.fsio import atomic_write_json
+from wtkit.fsio import atomic_open, atomic_write_json
 
 logger = logging.getLogger(__name__)
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: truncated JPEG/PNG files are corrupt
+ISSUE_EXAMPLES = 5
+"""How many file names :meth:`ScanResult.issues` lists per kind of problem."""
 
 
 @dataclass
@@ -48,6 +51,9 @@ class ScanResult:
         corrupt: ``"path: reason"`` for each image left out.
         missing_labels: images without a label file (kept, as background images).
         empty_labels: images whose label file has no rows (kept).
+        unlabelled: the usable images without a label file.
+        missing_label_dirs: label folders expected for the split's images that do not exist.
+        listed: images given to the scan (usable or not).
     """
 
     images: list[Path]
@@ -56,6 +62,14 @@ class ScanResult:
     corrupt: list[str] = field(default_factory=list)
     missing_labels: int = 0
     empty_labels: int = 0
+    unlabelled: list[Path] = field(default_factory=list)
+    missing_label_dirs: list[Path] = field(default_factory=list)
+    listed: int = 0
+
+    @property
+    def no_label_files(self) -> bool:
+        """Not one usable image has a label file (a missing ``labels/`` folder, most likely)."""
+        return bool(self.images) and self.missing_labels == len(self.images)
 
     def summary(self) -> str:
         """One line: counts of images, boxes, background and corrupt files."""
@@ -65,11 +79,66 @@ class ScanResult:
             f"{self.empty_labels} empty, {len(self.corrupt)} corrupt skipped"
         )
 
+    def issues(self, limit: int = ISSUE_EXAMPLES) -> dict:
+        """The problems found, as plain data (JSON-ready): counts and the first ``limit`` names.
+
+        Keys: ``images`` (usable), ``listed``, ``corrupt`` (count), ``corrupt_examples``
+        (``"path: reason"``), ``missing_labels`` (count), ``missing_label_examples`` (image paths),
+        ``no_label_files`` (bool), ``missing_label_dirs`` (folder paths).
+        """
+        return {
+            "images": len(self.images),
+            "listed": self.listed,
+            "corrupt": len(self.corrupt),
+            "corrupt_examples": self.corrupt[:limit],
+            "missing_labels": self.missing_labels,
+            "missing_label_examples": [os.fspath(p) for p in self.unlabelled[:limit]],
+            "no_label_files": self.no_label_files,
+            "missing_label_dirs": [os.fspath(p) for p in self.missing_label_dirs],
+        }
+
+
+def issue_lines(split: str, issues: dict, examples: int = 3) -> list[str]:
+    """Plain-text lines about the problems of :meth:`ScanResult.issues` (none when there are none)."""
+    lines = []
+    n = issues["images"]
+    if issues["corrupt"]:
+        shown = "; ".join(issues["corrupt_examples"][:examples])
+        more = f" (+{issues['corrupt'] - examples} more)" if issues["corrupt"] > examples else ""
+        lines.append(f"{split}: {issues['corrupt']} of {issues['listed']} images left out as unreadable: {shown}{more}")
+    if issues["no_label_files"]:
+        where = ", ".join(f"{d} not found" for d in issues["missing_label_dirs"]) or "no .txt beside any image"
+        lines.append(f"{split}: no label file for any of the {n} images ({where}): every image counts as background")
+    elif issues["missing_labels"]:
+        shown = ", ".join(Path(p).name for p in issues["missing_label_examples"][:examples])
+        more = ", ..." if issues["missing_labels"] > examples else ""
+        count = issues["missing_labels"]
+        lines.append(f"{split}: {count} of {n} images have no label file (background): {shown}{more}")
+    return lines
+
+
+def require_labels(scan: ScanResult, split: str) -> None:
+    """Refuse a split in which not one image has a label file (nothing to learn from).
+
+    Background images without a label file are fine, but when no image has one the labels are
+    missing (a ``labels/`` folder not copied, a different layout), as YOLOv5's "No labels found".
+
+    Raises:
+        DataError: naming the label file expected for the first image.
+    """
+    if scan.no_label_files:
+        missing = " (folder not found)" if scan.missing_label_dirs else ""
+        raise DataError(
+            f"{split}: no label file for any of the {len(scan.images)} images (expected e.g. "
+            f"{label_path(scan.images[0])}{missing}); training needs labels"
+        )
+
 
 def _check_one(image: Path, nc: int) -> dict:
     lbl = label_path(image)
     entry: dict = {"missing": not lbl.exists()}
     try:
+        check_image_complete(image)
         arr = cv2.imread(os.fspath(image), cv2.IMREAD_COLOR)
         if arr is None or arr.size == 0:
             raise DataError(f"{image}: not a readable image")
@@ -99,8 +168,11 @@ def scan_split(images: Sequence[Path], nc: int, cache_path: Path | None = None, 
         images: the split's image paths.
         nc: number of classes (labels with other class ids are corrupt).
         cache_path: JSON cache file; reused when the files' sizes and mtimes are unchanged, rewritten
-            otherwise (a read-only folder only costs a warning).
+            otherwise (a read-only folder only costs a warning; a folder that does not exist, such as
+            a missing ``labels/``, is not created).
         workers: threads for decoding.
+
+    Logs a warning naming the first corrupt files (the callers report missing labels).
 
     Raises:
         DataError: no usable image is left.
@@ -118,12 +190,12 @@ def scan_split(images: Sequence[Path], nc: int, cache_path: Path | None = None, 
     if entries is None:
         with ThreadPoolExecutor(max(1, workers)) as pool:
             entries = list(pool.map(lambda p: _check_one(p, nc), images))
-        if cache_path is not None:
+        if cache_path is not None and cache_path.parent.is_dir():
             try:
                 atomic_write_json(cache_path, {"version": CACHE_VERSION, "hash": key, "entries": entries}, indent=None)
             except OSError as exc:
                 logger.warning("cannot write label cache %s (%s)", cache_path, exc.strerror)
-    result = ScanResult(images=[], labels=[], sizes=[])
+    result = ScanResult(images=[], labels=[], sizes=[], listed=len(images))
     for img, e in zip(images, entries, strict=True):
         if "error" in e:
             result.corrupt.append(e["error"])
@@ -134,6 +206,10 @@ def scan_split(images: Sequence[Path], nc: int, cache_path: Path | None = None, 
         result.sizes.append((int(e["size"][0]), int(e["size"][1])))
         result.missing_labels += bool(e["missing"])
         result.empty_labels += (not e["missing"]) and len(lb) == 0
+        if e["missing"]:
+            result.unlabelled.append(img)
+    label_dirs = dict.fromkeys(label_path(p).parent for p in result.unlabelled)
+    result.missing_label_dirs = [d for d in label_dirs if not d.is_dir()]
     for msg in result.corrupt[:10]:
         logger.warning("skipped: %s", msg)
     if len(result.corrupt) > 10:
@@ -141,6 +217,13 @@ def scan_split(images: Sequence[Path], nc: int, cache_path: Path | None = None, 
     if not result.images:
         where = images[0].parent if images else "split"
         raise DataError(f"{where}: no usable images ({len(result.corrupt)} corrupt, {len(images)} listed)")
+    if result.no_label_files:
+        where = ", ".join(f"{d} (not found)" for d in result.missing_label_dirs) or label_path(result.images[0]).parent
+        logger.info("no label files for any of the %d images (expected e.g. %s; looked in %s): every image "
+                    "counts as background", len(result.images), label_path(result.images[0]), where)
+    elif result.missing_labels:
+        logger.info("%d of %d images have no label file (background), e.g. %s", result.missing_labels,
+                    len(result.images), result.unlabelled[0])
     return result
 
 
@@ -203,6 +286,9 @@ class YoloDataset:
             files beside the images).
         cache_path: label cache file (default ``<labels folder>.wtkit-cache.json``).
         workers: threads for scanning and caching.
+        scan: the split's files already checked (their labels and sizes): no scan and no label
+            cache (evaluation, which reads its ground truth itself).
+        strict: an image that fails to load raises instead of being replaced by another one.
 
     Samples are ``(image uint8 [3, H, W] RGB, targets float32 [n, 6] = 0, class, cx, cy, w, h
     normalised, SampleInfo)``. :meth:`set_epoch` changes the augmentation draw.
@@ -222,15 +308,20 @@ class YoloDataset:
         cache: str | None = None,
         cache_path: Path | None = None,
         workers: int = 2,
+        scan: ScanResult | None = None,
+        strict: bool = False,
     ) -> None:
         self.imgsz, self.augment, self.rect, self.stride, self.seed = imgsz, augment, rect, stride, seed
         self.hyp = hyp or Hyp()
         self.epoch = 0
         self.mosaic = augment and self.hyp.mosaic > 0
-        if cache_path is None and images:
-            lbl_dir = label_path(images[0]).parent
-            cache_path = lbl_dir.with_name(lbl_dir.name + ".wtkit-cache.json")
-        self.scan = scan_split(images, nc, cache_path, workers)
+        self.strict = strict
+        if scan is None:
+            if cache_path is None and images:
+                lbl_dir = label_path(images[0]).parent
+                cache_path = lbl_dir.with_name(lbl_dir.name + ".wtkit-cache.json")
+            scan = scan_split(images, nc, cache_path, workers)
+        self.scan = scan
         self.images, self.labels, self.sizes = self.scan.images, self.scan.labels, self.scan.sizes
         self.shapes: np.ndarray | None = None
         if rect:
@@ -276,10 +367,8 @@ class YoloDataset:
         p = self._npy_path(i)
         if not p.exists():
             arr = self._read_resized(i)
-            tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")
-            with open(tmp, "wb") as fh:
+            with atomic_open(p, fsync=False) as fh:
                 np.save(fh, arr)
-            os.replace(tmp, p)
 
     def load_image(self, i: int) -> np.ndarray:
         """Image ``i`` in RGB with its long side resized to ``imgsz``."""
@@ -330,9 +419,9 @@ class YoloDataset:
         try:
             return self._sample(index, rng)
         except DataError as exc:  # the file went bad after the scan: substitute another image
-            logger.warning("skipped at load: %s", exc)
-            if len(self) < 2:
+            if self.strict or len(self) < 2:
                 raise
+            logger.warning("skipped at load: %s", exc)
             step = int(np.random.default_rng([self.seed, self.epoch, index, 1]).integers(len(self) - 1))
             return self._sample((index + 1 + step) % len(self), rng)
 

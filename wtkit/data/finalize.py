@@ -78,16 +78,18 @@ def dataset_stats(records: Sequence[dict[str, Any]], class_names: Sequence[str])
     return {"splits": per_split, "box_size_px": box_size, "unlabelled_instances": unlabelled}
 
 
-def data_yaml_text(root: Path, class_names: Sequence[str], splits: Sequence[str] = SPLIT_NAMES) -> str:
+def data_yaml_text(root: Path, class_names: Sequence[str]) -> str:
     """The YOLOv5 ``data.yaml`` (``path`` absolute, so YOLOv5 and other readers find the images).
+
+    Every split key is written, an empty split too (its folders exist and hold no image): YOLOv5's
+    ``val.py`` and ``train.py`` require ``train`` and ``val`` even to score only ``test``.
 
     Args:
         root: the dataset folder.
         class_names: names by class index.
-        splits: the splits that hold images (an empty split is left out).
     """
     doc: dict[str, Any] = {"path": str(root)}
-    doc.update({s: f"images/{s}" for s in SPLIT_NAMES if s in splits})
+    doc.update({s: f"images/{s}" for s in SPLIT_NAMES})
     doc.update(nc=len(class_names), names=list(class_names))
     return "# wtkit synthetic turbine dataset (YOLOv5 layout)\n" + yaml.safe_dump(doc, sort_keys=False)
 
@@ -129,6 +131,8 @@ def finalize(cfg: GenConfig, layout: Layout, class_names: Sequence[str]) -> dict
         for r in records[:PREVIEW_IMAGES]
     ]
     write_preview(layout.preview, preview_items, class_names)
-    present = [s for s in SPLIT_NAMES if stats["splits"][s]["images"]]
-    atomic_write_text(layout.data_yaml, data_yaml_text(layout.root, class_names, present))
+    for split in SPLIT_NAMES:  # an empty split is an empty folder, so every path of data.yaml exists
+        for kind in ("images", "labels"):
+            (layout.root / kind / split).mkdir(parents=True, exist_ok=True)
+    atomic_write_text(layout.data_yaml, data_yaml_text(layout.root, class_names))
     return stats

@@ -26,6 +26,9 @@ from wtkit.config import check_value, dump_yaml, from_mapping, load_yaml_mapping
 from wtkit.errors import ConfigError
 from wtkit.sim import SceneConfig, load_scene_config
 
+MAX_IMAGES = 10_000_000
+"""The most images one dataset holds (its per-image split table and task list stay below ~1 GiB)."""
+
 
 def _default_scene() -> SceneConfig:
     return load_scene_config(None)
@@ -62,6 +65,11 @@ class GenConfig:
 
     def __post_init__(self) -> None:
         check_value("num_images", self.num_images, lo=1)
+        if self.num_images > MAX_IMAGES:
+            raise ConfigError(
+                f"num_images: {self.num_images} is more than the {MAX_IMAGES} images a dataset may hold "
+                "(make several datasets)"
+            )
         check_value("seed", self.seed, lo=0)
         w, h = self.resolution
         if not (16 <= w <= 8192 and 16 <= h <= 8192):

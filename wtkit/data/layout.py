@@ -104,7 +104,7 @@ class Layout:
         shard_i, shard_n = shard
 
         def mine(path: Path) -> bool:
-            stem = path.name[1:].split(".", 1)[0]  # fsio names them ".<file name>.<random>.tmp"
+            stem = path.name[1:].split(".", 1)[0]  # fsio names them ".<file name>.<pid>-<n>.tmp" (or a random part)
             if stem.isdigit():
                 return int(stem) % shard_n == shard_i
             return shard_n == 1

@@ -148,6 +148,11 @@ def _images_in_list(list_file: Path, where: str) -> list[str]:
         lines = list_file.read_text(encoding="utf-8").splitlines()
     except OSError as exc:
         raise DataError(f"{where}: cannot read image list {list_file} ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise DataError(
+            f"{where}: image list {list_file} is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
+            f"{exc.start}); save it as UTF-8"
+        ) from None
     out = []
     for line in lines:
         line = line.strip()
@@ -424,6 +429,79 @@ def _jpeg_size(fh) -> tuple[int, int] | None:
         data = fh.read(seg_len - 2)
         if marker == 0xE1 and data[:6] == b"Exif\x00\x00":
             orientation = _exif_orientation(data[6:])
+
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_TAIL_BYTES = 1024
+
+
+def check_image_complete(path: str | os.PathLike) -> None:
+    """Refuse an image file that was cut short (an interrupted copy or download).
+
+    A JPEG must hold its end-of-image marker (``FF D9``) after the start of its image data, a PNG
+    its ``IEND`` chunk. OpenCV's ``imread`` decodes a truncated JPEG without an error (the missing
+    rows come out grey), so a decoder cannot be relied on to notice. Data appended after the end
+    marker (motion photos) is accepted. Other formats are left to the decoder. Reads the headers
+    and the last 1 KiB; the whole file only when the marker is not there.
+
+    Raises:
+        DataError: ``"<file>: truncated JPEG (no end-of-image marker)"`` (or PNG), or the file
+            cannot be read.
+    """
+    p = os.fspath(path)
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(8)
+            size = fh.seek(0, os.SEEK_END)
+            if head[:2] == b"\xff\xd8":
+                complete, kind = _jpeg_complete(fh, size), "JPEG (no end-of-image marker)"
+            elif head == _PNG_SIGNATURE:
+                complete, kind = _has_after(fh, 8, size, b"IEND"), "PNG (no IEND chunk)"
+            else:
+                return
+    except OSError as exc:
+        raise DataError(f"{p}: cannot read image ({exc.strerror or exc})") from None
+    except (struct.error, ValueError):
+        complete, kind = False, "JPEG (damaged header)"
+    if not complete:
+        raise DataError(f"{p}: truncated {kind}")
+
+
+def _has_after(fh, start: int, size: int, marker: bytes) -> bool:
+    """Whether ``marker`` occurs in the file at or after ``start`` (the last 1 KiB first)."""
+    tail = max(start, size - _TAIL_BYTES)
+    fh.seek(tail)
+    if marker in fh.read():
+        return True
+    if tail == start:
+        return False
+    fh.seek(start)
+    return marker in fh.read()
+
+
+def _jpeg_complete(fh, size: int) -> bool:
+    """Whether a JPEG's end-of-image marker follows the start of its first scan (its image data)."""
+    fh.seek(2)
+    while True:
+        byte = fh.read(1)
+        while byte and byte != b"\xff":
+            byte = fh.read(1)
+        while byte == b"\xff":
+            byte = fh.read(1)
+        if not byte:
+            return False
+        marker = byte[0]
+        if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
+            continue
+        if marker == 0xD9:  # an end marker before any image data
+            return False
+        raw = fh.read(2)
+        if len(raw) < 2:
+            return False
+        seg_len = struct.unpack(">H", raw)[0]
+        if marker == 0xDA:  # start of scan: entropy-coded data follows its header
+            return _has_after(fh, fh.tell() + seg_len - 2, size, b"\xff\xd9")
+        fh.seek(seg_len - 2, os.SEEK_CUR)
 
 
 def _exif_orientation(tiff: bytes) -> int:

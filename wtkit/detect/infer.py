@@ -19,6 +19,7 @@ import torch
 from torch import nn
 
 from wtkit.detect.boxes import PAD_VALUE, LetterboxInfo, letterbox, letterbox_target, scale_boxes
+from wtkit.detect.onnx_backend import OnnxYOLOv5, is_onnx_path
 from wtkit.detect.postprocess import nms
 from wtkit.detect.weights import load_model, select_device
 from wtkit.errors import ConfigError, DataError
@@ -130,8 +131,9 @@ class Detector:
     """YOLOv5 inference on images of any size.
 
     Args:
-        weights: Checkpoint path, hub name (``yolov5s``), URL, or an in-memory :class:`YOLOv5`
-            (used as is: not fused, its train/eval mode restored after each call).
+        weights: Checkpoint path, hub name (``yolov5s``), URL, an ONNX export (``*.onnx``, run with
+            onnxruntime: :mod:`wtkit.detect.onnx_backend`), or an in-memory :class:`YOLOv5` (used as
+            is: not fused, its train/eval mode restored after each call).
         imgsz: Inference size (long side, rounded up to a multiple of 32).
         conf: Confidence threshold for NMS.
         iou: IoU threshold for NMS.
@@ -187,6 +189,15 @@ class Detector:
             self.device = param.device
             self.half = param.dtype == torch.float16
             self.channels_last = False
+        elif is_onnx_path(weights):  # onnxruntime runs the forward pass; letterbox and NMS stay the same
+            if compile:
+                raise ConfigError("compile: not available for ONNX weights (onnxruntime optimises the graph itself)")
+            if half:
+                log.warning("half precision is not used with ONNX weights; running the float32 export")
+            self.model = OnnxYOLOv5(weights, imgsz=self.imgsz, device=device)
+            self.stride = self.model.stride_px
+            self._owned, self.half, self.channels_last = True, False, False
+            self.device = torch.device("cpu")  # onnxruntime takes and returns host arrays
         else:
             self.device = select_device(device)
             self.model = load_model(weights, device=self.device, weights_dir=weights_dir).fuse()

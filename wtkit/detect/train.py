@@ -31,16 +31,17 @@ import numpy as np
 import torch
 from torch import nn
 
-from wtkit.config import check_value, dump_yaml, from_mapping, load_yaml_mapping, to_mapping
-from wtkit.data.dataset import YoloDataset, batches_per_epoch, make_loader
+from wtkit.config import check_device, check_value, dump_yaml, from_mapping, load_yaml_mapping, to_mapping
+from wtkit.data.dataset import YoloDataset, batches_per_epoch, issue_lines, make_loader, require_labels
 from wtkit.data.yolo import list_images, load_data_yaml
 from wtkit.detect.ema import ModelEMA, unwrap
 from wtkit.detect.hyp import Hyp, load_hyp
 from wtkit.detect.loss import YoloLoss
 from wtkit.detect.model import SIZES, YOLOv5
 from wtkit.detect.optim import accumulate_steps, apply_warmup, build_optimizer, lr_lambda, warmup_iterations
+from wtkit.detect.weights import select_device  # the one device resolver (detect, eval, the env)
 from wtkit.errors import ConfigError, WeightsError, WtkitError
-from wtkit.fsio import atomic_write_text
+from wtkit.fsio import atomic_write_text, remove_stale_temps
 
 logger = logging.getLogger(__name__)
 
@@ -107,9 +108,7 @@ class TrainConfig:
         check_value("label_smoothing", self.label_smoothing, lo=0.0, hi=1.0)
         check_value("val_conf", self.val_conf, lo=0.0, hi=1.0)
         check_value("val_iou", self.val_iou, lo=0.0, hi=1.0)
-        dev = self.device
-        if not (dev in ("auto", "cpu", "cuda") or (dev.startswith("cuda:") and dev[5:].isdigit())):
-            raise ConfigError(f"device: {dev!r} is not one of auto, cpu, cuda, cuda:N")
+        check_device("device", self.device)
 
 
 @dataclass(frozen=True)
@@ -143,6 +142,9 @@ class TrainResult:
     rank: int = 0
     world_size: int = 1
     history: list[dict[str, float]] = field(default_factory=list)
+    data_issues: dict[str, dict] = field(default_factory=dict)
+    """Per split (``train``, ``val``): :meth:`~wtkit.data.dataset.ScanResult.issues` (unreadable images
+    left out, images without a label file), with the first few file names."""
 
 
 ProgressFn = Callable[[TrainProgress], None]
@@ -153,18 +155,6 @@ ProgressFn = Callable[[TrainProgress], None]
 def dist_env() -> tuple[int, int, int]:
     """(rank, world_size, local_rank) from the torchrun environment (0, 1, 0 without it)."""
     return int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1)), int(os.environ.get("LOCAL_RANK", 0))
-
-
-def select_device(spec: str, local_rank: int = 0) -> torch.device:
-    """The torch device for ``auto``/``cpu``/``cuda``/``cuda:N`` (``auto`` and ``cuda`` pick the local rank's GPU)."""
-    if spec == "cpu" or (spec == "auto" and not torch.cuda.is_available()):
-        return torch.device("cpu")
-    if not torch.cuda.is_available():
-        raise ConfigError(f"device: {spec!r} requested but CUDA is not available (use --device cpu)")
-    index = local_rank if spec in ("auto", "cuda") else int(spec.split(":")[1])
-    if index >= torch.cuda.device_count():
-        raise ConfigError(f"device: cuda:{index} does not exist ({torch.cuda.device_count()} GPU(s) visible)")
-    return torch.device(f"cuda:{index}")
 
 
 def seed_everything(seed: int) -> None:
@@ -347,6 +337,7 @@ class _Trainer:
         stride = int(max(self.model.stride))
         self.train_ds = YoloDataset(train_images, len(self.names), c.imgsz, self.hyp, augment=True, stride=stride,
                                     seed=c.seed, cache=c.cache, workers=max(c.workers, 1))
+        require_labels(self.train_ds.scan, "train")  # a missing labels/ folder: refused before anything is written
         self.train_loader = make_loader(self.train_ds, self.batch_rank, c.workers, shuffle=True, seed=c.seed,
                                         rank=self.rank, world_size=self.world)
         self.nb = batches_per_epoch(len(self.train_ds), self.batch_rank, self.world)
@@ -430,6 +421,7 @@ class _Trainer:
         return Path(run_dir)
 
     def _start_outputs(self, resumed: bool) -> None:
+        remove_stale_temps(self.run_dir, recursive=True)  # left by a run killed while saving
         self.weights_dir.mkdir(parents=True, exist_ok=True)
         resolved = {**to_mapping(self.config), "hyperparameters": self.hyp.to_dict()}
         atomic_write_text(self.run_dir / "config.yaml", dump_yaml(resolved))
@@ -444,6 +436,13 @@ class _Trainer:
         logger.info("%s; %d train / %d val images; freeze %d (%d tensors); run dir %s", self.source,
                     len(self.train_ds), len(self.val_ds or []), self.config.freeze, len(self.frozen), self.run_dir)
         logger.info("train data: %s", self.train_ds.scan.summary())
+        for line in (line for split, issues in self.data_issues().items() for line in issue_lines(split, issues)):
+            logger.warning("%s", line)
+
+    def data_issues(self) -> dict[str, dict]:
+        """Unreadable images and images without labels, per split (see :class:`TrainResult`)."""
+        splits = {"train": self.train_ds, "val": self.val_ds}
+        return {split: ds.scan.issues() for split, ds in splits.items() if ds is not None}
 
     # -- epoch ------------------------------------------------------------------------------------
 
@@ -643,7 +642,7 @@ class _Trainer:
             run_dir=self.run_dir, best=self.best, last=self.last, epochs_completed=epochs_done,
             best_epoch=self.best_epoch, best_fitness=self.best_fitness, metrics=metrics, per_class=per_class,
             seconds=time.perf_counter() - self.t_start, stopped_early=stopped_early, rank=self.rank,
-            world_size=self.world, history=list(self.history),
+            world_size=self.world, history=list(self.history), data_issues=self.data_issues(),
         )
 
 

@@ -3,19 +3,28 @@ boxes mapped back to the original images, then the evaluation library's metrics.
 
 Runs the YOLOv5 ``val.py`` settings by default (confidence 0.001, IoU 0.6, multi-label NMS, up to
 300 detections per image) so mAP is comparable with the reference's training logs.
+
+The preprocessing is ``val.py``'s, in one implementation (:class:`~wtkit.data.dataset.YoloDataset`
+with ``rect=True``) shared by the training validation and ``wtkit eval --map --weights``
+(:func:`predict_rect`): images sorted by aspect ratio into batches, each batch letterboxed (no
+enlarging) to ``ceil(imgsz · ratio / stride + 0.5) · stride``, boxes mapped back with
+:func:`to_original`.
 """
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
-from wtkit.data.dataset import SampleInfo, YoloDataset
+from wtkit.data.dataset import SampleInfo, ScanResult, YoloDataset, make_loader
+from wtkit.data.yolo import check_image_complete
 from wtkit.eval.inputs import GroundTruth, Predictions, image_ids
 from wtkit.eval.metrics import EvalResult, evaluate
 
@@ -71,6 +80,58 @@ def to_original(det: torch.Tensor, info: SampleInfo) -> np.ndarray:
     b[:, 0::2] = b[:, 0::2].clip(0, info.size[0])
     b[:, 1::2] = b[:, 1::2].clip(0, info.size[1])
     return b
+
+
+def predict_rect(
+    detector,
+    paths: Sequence[Path],
+    sizes: Sequence[tuple[int, int]],
+    batch: int,
+    workers: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Run a :class:`~wtkit.detect.Detector` over image files with the validation preprocessing.
+
+    The images go through the same rect batches, letterbox and box mapping as the training
+    validation (``val.py``'s); the detector's model, device, precision and NMS settings apply.
+    Every file is checked for truncation before the first forward pass.
+
+    Args:
+        detector: a Detector (``predict_tensor``, ``imgsz``, ``stride``).
+        paths: image files.
+        sizes: (width, height) of each image in pixels.
+        batch: images per forward pass (and per rect shape).
+        workers: DataLoader worker processes (0: load in this process).
+        progress: ``progress(done, total)`` images after each batch.
+
+    Returns:
+        Per image of ``paths`` (same order): xyxy [n, 4] in original-image pixels, conf [n], cls [n].
+
+    Raises:
+        DataError: an image is truncated or cannot be read (naming the file).
+    """
+    paths = [Path(p) for p in paths]
+    for p in paths:
+        check_image_complete(p)
+    n = len(paths)
+    empty = np.zeros((0, 5), np.float32)
+    scan = ScanResult(images=list(paths), labels=[empty] * n, sizes=[(int(w), int(h)) for w, h in sizes], listed=n)
+    stride = int(getattr(detector, "stride", 32))  # the Detector's letterbox stride (32, or an ONNX export's)
+    dataset = YoloDataset(paths, nc=1, imgsz=detector.imgsz, rect=True, batch_size=batch, stride=stride, scan=scan,
+                          strict=True)
+    loader = make_loader(dataset, batch, workers)
+    where = {os.fspath(p): i for i, p in enumerate(paths)}
+    out: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = [
+        (np.zeros((0, 4)), np.zeros(0), np.zeros(0, np.int64))
+    ] * n
+    done = 0
+    for images, _targets, infos in loader:
+        for det, info in zip(detector.predict_tensor(images), infos, strict=True):
+            out[where[info.path]] = (to_original(det, info), det[:, 4].double().numpy(), det[:, 5].long().numpy())
+        done += len(infos)
+        if progress is not None:
+            progress(done, n)
+    return out
 
 
 @torch.no_grad()

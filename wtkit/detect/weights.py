@@ -27,9 +27,10 @@ import torch
 from torch import nn
 
 from wtkit import __version__
+from wtkit.config import check_device
 from wtkit.detect import pretrained
 from wtkit.detect.model import YOLOv5, nc_from_state_dict, size_from_state_dict
-from wtkit.errors import WeightsError
+from wtkit.errors import ConfigError, WeightsError
 from wtkit.fsio import atomic_torch_save
 
 log = logging.getLogger(__name__)
@@ -335,14 +336,35 @@ def resolve_weights(spec: str | os.PathLike, weights_dir: str | os.PathLike | No
     raise WeightsError(f"weights {text!r}: no such file, and not a hub name ({hub}) or URL{hint}")
 
 
-def select_device(device: str | torch.device) -> torch.device:
-    """``torch.device`` for ``"auto"`` (CUDA when available, else CPU) or an explicit name."""
-    if str(device) == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    try:
-        return torch.device(device)
-    except RuntimeError as exc:
-        raise WeightsError(f"device {device!r}: {exc}") from None
+def select_device(device: str | torch.device = "auto", local_rank: int = 0, *, field: str = "device") -> torch.device:
+    """The ``torch.device`` for a device name: the one resolver of every command (detect, eval, training, the env).
+
+    Args:
+        device: ``"auto"`` (CUDA when available, else the CPU), ``"cpu"``, ``"cuda"``, ``"cuda:N"``
+            or a ``torch.device``.
+        local_rank: the GPU that ``"auto"`` and ``"cuda"`` pick (a distributed run's local rank).
+        field: the config field or option named in errors.
+
+    Raises:
+        ConfigError: an unknown name, CUDA asked for where there is none, or a GPU index that does
+            not exist (one line naming ``field`` and the value).
+    """
+    if isinstance(device, torch.device):
+        if device.type != "cuda":
+            return device
+        spec = "cuda" if device.index is None else f"cuda:{device.index}"
+    else:
+        spec = check_device(field, device)
+    if spec == "cpu" or (spec == "auto" and not torch.cuda.is_available()):
+        return torch.device("cpu")
+    hint = "--device cpu" if field == "device" else f"{field}: cpu"
+    if not torch.cuda.is_available():
+        raise ConfigError(f"{field}: {spec!r} requested but CUDA is not available (use {hint})")
+    index = local_rank if spec in ("auto", "cuda") else int(spec.split(":")[1])
+    count = torch.cuda.device_count()
+    if index >= count:
+        raise ConfigError(f"{field}: cuda:{index} does not exist ({count} GPU(s) visible)")
+    return torch.device(f"cuda:{index}")
 
 
 def load_model(

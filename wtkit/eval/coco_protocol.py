@@ -1,9 +1,13 @@
 """The COCO protocol, computed by faster-coco-eval's ``COCOeval_faster`` (identical numbers to
 pycocotools' ``COCOeval``).
 
-Image ids are the indices of the sorted file stems (so equal scores are ordered by stem, then by
-file order within an image), category ids are the class indices, annotation ids start at 1.
-Ground-truth ``area`` is the box area in pixels² (used for small/medium/large).
+Image ids are those of wtkit's COCO files and saved predictions: the file stem as an integer when
+every stem of the split is a number (:func:`wtkit.data.coco.coco_image_ids`), else the index of
+the sorted stems; so pycocotools on gen-data's ``instances_<split>.json`` and
+``--save-predictions`` orders equal scores as here. Category ids are the class indices,
+annotation ids start at 1. Ground-truth ``area`` (for small/medium/large) is the box area in
+pixels² with width and height rounded to :data:`AREA_PRECISION_PX`, so an integer pixel box read
+back from 6-decimal YOLO labels has its exact area (a 32x32 box: 1024, not 1024.006).
 """
 
 from __future__ import annotations
@@ -14,7 +18,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wtkit.data.coco import coco_image_ids
 from wtkit.eval.inputs import GroundTruth, Predictions, gc_paused
+
+AREA_PRECISION_PX = 0.01
+"""Ground-truth box width and height are rounded to this many pixels before the COCO area. YOLO
+labels with 6 decimals place a box edge within 5e-7 of the image size, so integer pixel sizes come
+back exactly for images up to 10 000 px."""
 
 
 @dataclass(frozen=True)
@@ -48,23 +58,37 @@ class CocoMetrics:
 
 def coco_datasets(gt: GroundTruth, preds: Predictions, names: tuple[str, ...]) -> tuple[dict, dict]:
     """The COCO ground-truth dataset dict and the detections dataset dict COCOeval consumes."""
+    ids = image_id_array(gt)
     images = [
         {"id": i, "width": w, "height": h, "file_name": s}
-        for i, (s, (w, h)) in enumerate(zip(gt.stems, gt.sizes.tolist(), strict=True))
+        for i, s, (w, h) in zip(ids.tolist(), gt.stems, gt.sizes.tolist(), strict=True)
     ]
     categories = [{"id": c, "name": n} for c, n in enumerate(names)]
-    gt_anns = _annotations(gt.image_index, gt.boxes, gt.classes, None)
-    dt_anns = _annotations(preds.image_index, preds.boxes, preds.classes, preds.conf)
+    gt_anns = _annotations(ids[gt.image_index], gt.boxes, gt.classes, None)
+    dt_anns = _annotations(ids[preds.image_index], preds.boxes, preds.classes, preds.conf)
     return (
         {"images": images, "categories": categories, "annotations": gt_anns},
         {"images": images, "categories": categories, "annotations": dt_anns},
     )
 
 
+def image_id_array(gt: GroundTruth) -> np.ndarray:
+    """int64 [n_images]: the COCO image id of each image of ``gt`` (see the module docstring)."""
+    ids = coco_image_ids(gt.stems)
+    return np.asarray(ids if ids is not None else range(len(gt)), np.int64).reshape(len(gt))
+
+
+def gt_area(boxes: np.ndarray) -> np.ndarray:
+    """COCO ``area`` of ground-truth xyxy boxes [n, 4]: width · height, each rounded to 0.01 px."""
+    per_px = round(1 / AREA_PRECISION_PX)
+    wh = np.round((boxes[:, 2:] - boxes[:, :2]) * per_px) / per_px  # integers stay exact
+    return wh[:, 0] * wh[:, 1]
+
+
 def _annotations(img: np.ndarray, boxes: np.ndarray, classes: np.ndarray, scores: np.ndarray | None) -> list[dict]:
-    """COCO annotation dicts (ids from 1, bbox xywh, area = box area)."""
+    """COCO annotation dicts (ids from 1, bbox xywh; area: :func:`gt_area` for ground truth, else w · h)."""
     xywh = np.concatenate([boxes[:, :2], boxes[:, 2:] - boxes[:, :2]], axis=1)
-    area = (xywh[:, 2] * xywh[:, 3]).tolist()
+    area = (gt_area(boxes) if scores is None else xywh[:, 2] * xywh[:, 3]).tolist()
     cols = (img.tolist(), classes.tolist(), xywh.tolist(), area)
     if scores is None:
         return [
@@ -102,7 +126,7 @@ def _run_cocoeval(gt: GroundTruth, preds: Predictions, names: tuple[str, ...]) -
     coco_dt.dataset = dt_data
     coco_dt.createIndex()
     ev = COCOeval_faster(coco_gt, coco_dt, "bbox", print_function=quiet)
-    ev.params.imgIds = list(range(len(gt)))
+    ev.params.imgIds = sorted(image_id_array(gt).tolist())
     ev.params.catIds = list(range(len(names)))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # empty-slice means are handled as -1 by COCOeval

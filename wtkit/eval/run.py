@@ -10,12 +10,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
-from wtkit.config import check_value
-from wtkit.data.yolo import load_data_yaml
+from wtkit.config import check_device, check_value
 from wtkit.errors import ConfigError
-from wtkit.eval.inputs import GroundTruth, Predictions
+from wtkit.eval.inputs import GroundTruth, Predictions, load_ground_truth
 from wtkit.eval.metrics import EvalResult, evaluate
 from wtkit.fsio import atomic_write_json
 
@@ -71,6 +68,7 @@ class MapEvalConfig:
         check_value("iou", self.iou, 0.0, 1.0)
         check_value("max_det", self.max_det, 1)
         check_value("batch", self.batch, 1)
+        check_device("device", self.device)
 
 
 @dataclass(frozen=True)
@@ -96,37 +94,26 @@ def predict_split(
     batch: int,
     progress: Callable[[int, int], None] | None = None,
 ) -> Predictions:
-    """Run a detector over the images of ``gt``, ``batch`` images at a time.
+    """Run a detector over the images of ``gt`` with YOLOv5 ``val.py``'s preprocessing.
 
-    Only one batch of images is in memory at a time; the detections are kept (they are needed
-    for scoring).
+    The training validation's implementation (:func:`wtkit.detect.validate.predict_rect`):
+    images sorted by aspect ratio into batches of ``batch``, each batch letterboxed to
+    ``ceil(imgsz · ratio / 32 + 0.5) · 32`` (``wtkit detect`` pads to the smallest multiple of 32
+    instead). Only one batch of images is in memory at a time; the detections are kept (they are
+    needed for scoring).
 
     Args:
-        detector: a :class:`wtkit.detect.Detector` (``predict(paths, batch_size=...)``).
-        gt: ground truth built from a dataset (its ``paths`` are read).
+        detector: a :class:`wtkit.detect.Detector`.
+        gt: ground truth built from a dataset (its ``paths`` are read; its ``sizes`` used).
         batch: images per forward pass.
         progress: ``progress(done, total)`` after each batch.
     """
+    from wtkit.detect.validate import predict_rect
+
     if any(p is None for p in gt.paths):
         raise ValueError("predict_split needs a GroundTruth built from image files")
-    n = len(gt)
-    idx, boxes, conf, cls = [], [], [], []
-    for start in range(0, n, batch):
-        chunk = list(gt.paths[start : start + batch])
-        for k, det in enumerate(detector.predict(chunk, batch_size=batch)):
-            idx.append(np.full(len(det.conf), start + k, np.int64))
-            boxes.append(np.asarray(det.xyxy, np.float64).reshape(-1, 4))
-            conf.append(np.asarray(det.conf, np.float64))
-            cls.append(np.asarray(det.cls, np.int64))
-        if progress is not None:
-            progress(min(start + batch, n), n)
-    return Predictions.from_flat(
-        np.concatenate([np.zeros(0, np.int64), *idx]),
-        np.concatenate([np.zeros((0, 4)), *boxes]),
-        np.concatenate([np.zeros(0), *conf]),
-        np.concatenate([np.zeros(0, np.int64), *cls]),
-        n,
-    )
+    sizes = [(int(w), int(h)) for w, h in gt.sizes.tolist()]
+    return Predictions.from_list(gt, predict_rect(detector, gt.paths, sizes, batch, progress=progress))
 
 
 def run_map_eval(cfg: MapEvalConfig, progress: StageProgress | None = None) -> MapEvalReport:
@@ -139,9 +126,9 @@ def run_map_eval(cfg: MapEvalConfig, progress: StageProgress | None = None) -> M
         ConfigError / DataError / WeightsError: bad settings, dataset, predictions or weights.
     """
     t0 = time.perf_counter()
-    spec = load_data_yaml(cfg.data)
     stage = (lambda done, total: progress("labels", done, total)) if progress else None
-    gt = GroundTruth.from_dataset(spec, cfg.split, progress=stage)
+    need_images = cfg.weights is not None or cfg.plots is not None
+    gt, spec = load_ground_truth(cfg.data, cfg.split, progress=stage, need_images=need_images)
     device = None
     if cfg.predictions is not None:
         preds = Predictions.from_coco_json(cfg.predictions, gt, spec.nc, strict=cfg.strict)

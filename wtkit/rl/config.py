@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from wtkit.config import check_range, check_value, from_mapping, load_yaml_mapping
+from wtkit.config import check_device, check_range, check_value, from_mapping, load_yaml_mapping
 from wtkit.errors import ConfigError
 
 
@@ -239,6 +239,7 @@ class EnvConfig:
                 "(continuing a track needs at most the confidence that starts one)"
             )
         check_value("track_iou", self.track_iou, 0.0, 1.0)
+        check_device("detector_device", self.detector_device)
         check_range("start_distance_m", self.start_distance_m, 1.0)
         check_range("start_bearing_deg", self.start_bearing_deg, -90.0, 90.0)
         check_range("start_height_offset_m", self.start_height_offset_m)

@@ -185,6 +185,30 @@ class TurbineInspectionEnv(gymnasium.Env):
         return np.asarray(self._sim.turbines[0].hub_xyz, dtype=np.float64)
 
     @property
+    def next_episode(self) -> tuple[int, int] | None:
+        """``(stream, index)`` of the episode that the next ``reset()`` without a seed starts.
+
+        None until the stream is chosen (by ``reset(seed=s)``, :meth:`seek_episode` or a first
+        unseeded reset). ``info["episode_seed"]`` names the episode in progress.
+        """
+        return None if self._seed_base is None else (self._seed_base, self._episode)
+
+    def seek_episode(self, stream: int, index: int) -> None:
+        """Make the next ``reset()`` without a seed start episode ``index`` of stream ``stream``.
+
+        The episode is the one ``reset(seed=stream)`` followed by ``index`` further resets would
+        start (scene, start pose and wind from ``numpy.random.default_rng([stream, index])``); the
+        resets after it go on with ``index + 1``, ``index + 2``, ... A ``reset(seed=s)`` still
+        starts stream ``s`` at 0.
+
+        Raises:
+            ValueError: ``stream`` or ``index`` is negative.
+        """
+        if int(stream) < 0 or int(index) < 0:
+            raise ValueError(f"seek_episode: stream and index must be >= 0, got {stream!r}, {index!r}")
+        self._seed_base, self._episode = int(stream), int(index)
+
+    @property
     def drone(self) -> Drone:
         """The drone of the current episode (after ``reset``)."""
         if self._drone is None:

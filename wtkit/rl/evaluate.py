@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from wtkit.errors import ConfigError, WeightsError
+from wtkit.config import check_device, check_value
+from wtkit.errors import ConfigError
 from wtkit.rl.baselines import ConstantObservation, Policy, RandomPolicy, ScriptedPolicy
 from wtkit.rl.config import EnvConfig, load_env_config
 
@@ -116,22 +117,26 @@ def run_episodes(
 
 
 def _load_dqn(model_path: str | Path, device: str) -> tuple[Any, dict[str, Any]]:
-    """A train-policy ``model.zip`` as a stable-baselines3 DQN, and its run's ``env_config.json``."""
-    model_path = Path(model_path)
-    if not model_path.is_file():
-        raise WeightsError(f"{model_path}: policy file not found (expected a train-policy model.zip)")
-    meta_path = model_path.parent / "env_config.json"
-    meta: dict[str, Any] = {}
-    if meta_path.is_file():
-        meta = json.loads(meta_path.read_text(encoding="utf-8"))
-    from stable_baselines3 import DQN
+    """A train-policy ``model.zip`` as a stable-baselines3 DQN, and its run's settings.
 
-    try:
-        # replay_buffer_class None: SB3 rebuilds the n-step buffer from n_steps (no spurious warning)
-        model = DQN.load(str(model_path), device=device, custom_objects={"replay_buffer_class": None})
-    except Exception as exc:  # noqa: BLE001 - any unreadable zip is the user's file
-        raise WeightsError(f"{model_path}: cannot load a stable-baselines3 DQN ({exc})") from None
-    return model, meta
+    The zip is read by :func:`wtkit.rl.policy_io.read_policy_file` (weights as plain tensors, metadata as
+    JSON: nothing in it is unpickled). The run's settings come from the ``env_config.json`` beside
+    the file or, without one, from the copy the zip carries.
+    """
+    from wtkit.rl.policy_io import dqn_from_file, read_policy_file
+
+    model_path = Path(model_path)
+    pf = read_policy_file(model_path)
+    meta_path = model_path.parent / "env_config.json"
+    meta: dict[str, Any] = pf.run_meta
+    if meta_path.is_file():
+        try:
+            meta = json.loads(meta_path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ConfigError(f"{meta_path}: not a readable run record ({str(exc).splitlines()[0]})") from None
+        if not isinstance(meta, dict):
+            raise ConfigError(f"{meta_path}: holds a JSON {type(meta).__name__}, expected an object")
+    return dqn_from_file(pf, device=device), meta
 
 
 def load_policy_run(model_path: str | Path, device: str = "cpu") -> tuple[Policy, dict[str, Any]]:
@@ -219,6 +224,9 @@ class EvalConfig:
     device: str = "cpu"
 
     def __post_init__(self) -> None:
+        check_value("episodes", self.episodes, lo=1)
+        check_value("seed", self.seed, lo=0)
+        check_device("device", self.device)
         if self.ensemble and not self.compare_policies:
             raise ConfigError("ensemble: needs policies to average (at least one --compare-policy besides --policy)")
 

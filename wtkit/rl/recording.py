@@ -27,6 +27,23 @@ class TrajectoryRecorder(gymnasium.Wrapper):
         self._positions: list[list[float]] = []
         self._ret = 0.0
 
+    @property
+    def episode(self) -> int:
+        """Index of the episode in progress (the ``episode`` of its line; -1 before the first reset)."""
+        return self._episode
+
+    def seek_episode(self, index: int) -> None:
+        """Number the episode that the next ``reset`` starts ``index`` (the next ones ``index + 1``, ...).
+
+        Which episodes are recorded follows the new numbering (every ``every``-th from 0).
+
+        Raises:
+            ValueError: ``index`` is negative.
+        """
+        if int(index) < 0:
+            raise ValueError(f"seek_episode: index must be >= 0, got {index!r}")
+        self._episode = int(index) - 1
+
     def reset(self, **kwargs: Any) -> tuple[Any, dict]:
         obs, info = self.env.reset(**kwargs)
         self._episode += 1

@@ -2,17 +2,21 @@
 
 Defaults follow the authors' setup (train_freq 4, learning_starts 250, buffer 100 000,
 max_grad_norm 10, Huber loss, epsilon 1.0 -> 0.01 at 50 % of 15 000 steps) except where a small
-state observation allows better, each noted on its field. The run folder ``<project>/<name>/``
-receives ``model.zip``, ``env_config.json``, ``monitor.csv``, ``trajectories.jsonl``,
-``summary.json`` (timesteps, wall time), TensorBoard logs under ``tb/``, checkpoints under
-``checkpoints/`` (with the replay buffer, for ``resume``) and the plots of
-:mod:`wtkit.viz.rl_plots`.
+state observation allows better, each noted on its field. A run is planned (every input checked,
+nothing written), built (environments, DQN, restored from a checkpoint or started from another
+policy's network), trained and saved. The run folder ``<project>/<name>/`` receives ``model.zip``,
+``env_config.json``, ``monitor.csv``, ``trajectories.jsonl``, ``summary.json`` (timesteps, wall
+time), TensorBoard logs under ``tb/``, checkpoints under ``checkpoints/`` (the whole training state,
+for an exact ``resume``: :mod:`wtkit.rl.checkpoint`), ``validation.csv`` and ``best_model.zip``
+(:mod:`wtkit.rl.validation`) and the plots of :mod:`wtkit.viz.rl_plots`. Policy files are written as
+stable-baselines3 zips with a ``wtkit.json`` member and read back through :mod:`wtkit.rl.policy_io`,
+which unpickles nothing.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import io
+import functools
 import logging
 import re
 import time
@@ -21,18 +25,28 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from wtkit.config import check_value, to_mapping
-from wtkit.errors import ConfigError
+from wtkit.config import check_device, check_value, to_mapping
+from wtkit.errors import ConfigError, WtkitError
 from wtkit.fsio import atomic_write_bytes, atomic_write_json
+from wtkit.rl.checkpoint import (
+    EpisodeLog,
+    check_run_files,
+    check_training_state,
+    checkpoint_callback,
+    latest_checkpoint,
+    monitor_path,
+    restore_training_state,
+    resume_config,
+    rewind_run_files,
+    trajectory_path,
+)
 from wtkit.rl.config import load_env_config
+from wtkit.rl.validation import validation_callback
 
 log = logging.getLogger(__name__)
 
 MAX_TRAIN_SEED = 100_000
-"""Training seed bases stay below this (evaluation uses 1 000 000 and up)."""
-VALIDATION_SEED_BASE = 500_000
-"""Validation episodes (best-model selection) use stream VALIDATION_SEED_BASE + seed: neither
-training nor the held-out evaluation draws from it."""
+"""Training seed bases stay below this (evaluation uses 1 000 000 and up, validation 500 000 and up)."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +67,8 @@ class TrainConfig:
     """Run folder name; None picks the next free exp, exp2, ..."""
     device: str = "auto"
     resume: bool = False
-    """Continue from the newest checkpoint of the run folder."""
+    """Continue exactly from the newest checkpoint of the run folder, with the run's own settings
+    (:func:`train_policy`)."""
     constant_obs: bool = False
     """Feed the DQN zeros instead of the observation (the authors' code's behaviour, for comparison)."""
     init_from: str | None = None
@@ -83,6 +98,8 @@ class TrainConfig:
     net_arch: tuple[int, ...] = (128, 128)
     """SB3 default (64, 64); the observation is 32 numbers, a wider MLP is still tiny."""
     checkpoint_every: int = 2_500
+    """Checkpoint the training state every N steps (at the first rollout boundary after each multiple)
+    and at the end."""
     eval_every: int = 1_000
     """Validate the greedy policy every N steps (0: never); model.zip is the best validated policy
     (the highest validation success rate, ties broken by mean return)."""
@@ -100,6 +117,7 @@ class TrainConfig:
         check_value("steps", self.steps, 1)
         check_value("n_envs", self.n_envs, 1, 64)
         check_value("seed", self.seed, 0, MAX_TRAIN_SEED - 1)
+        check_device("device", self.device)
         if self.perception not in ("oracle", "yolo"):
             raise ConfigError(f"perception: expected 'oracle' or 'yolo', got {self.perception!r}")
         if self.perception == "yolo" and not self.weights:
@@ -133,8 +151,10 @@ class TrainResult:
 def next_run_dir(project: Path, name: str | None) -> Path:
     """``project/name`` or the next free ``exp``, ``exp2``, ... when name is None."""
     if name is not None:
-        if not re.fullmatch(r"[\w.-]+", name):
-            raise ConfigError(f"name: {name!r} (expected letters, digits, '_', '-' or '.')")
+        if not re.fullmatch(r"[\w.-]+", name) or name in (".", ".."):
+            raise ConfigError(
+                f"name: {name!r} (expected letters, digits, '_', '-' or '.', not a folder name like '..')"
+            )
         return project / name
     k = 1
     while (project / ("exp" if k == 1 else f"exp{k}")).exists():
@@ -142,15 +162,10 @@ def next_run_dir(project: Path, name: str | None) -> Path:
     return project / ("exp" if k == 1 else f"exp{k}")
 
 
-def latest_checkpoint(run_dir: Path) -> Path | None:
-    """The checkpoint with the most steps in ``run_dir/checkpoints``, or None."""
-    ckpts = list((run_dir / "checkpoints").glob("rl_model_*_steps.zip"))
-    if not ckpts:
-        return None
-    return max(ckpts, key=lambda p: int(re.findall(r"_(\d+)_steps", p.name)[0]))
-
-
 def _env_factory(rank: int, cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Callable[[], Any]:
+    """Environment ``rank`` of the run: the env, its trajectory recorder and Monitor, and (outermost)
+    the :class:`~wtkit.rl.checkpoint.EpisodeLog` that lets a checkpoint restore its episode."""
+
     def make() -> Any:
         import gymnasium
         from stable_baselines3.common.monitor import Monitor
@@ -166,112 +181,136 @@ def _env_factory(rank: int, cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Ca
         env = gymnasium.make(
             "wtkit/TurbineInspection-v0", perception=cfg.perception, weights=cfg.weights, config=env_cfg_here
         )
-        suffix = "" if rank == 0 else f"_{rank}"
-        env = TrajectoryRecorder(env, run_dir / f"trajectories{suffix}.jsonl", cfg.trajectory_every)
+        env = TrajectoryRecorder(env, trajectory_path(run_dir, rank), cfg.trajectory_every)
         env = Monitor(
             env,
-            str(run_dir / f"monitor{suffix}.csv"),
+            str(monitor_path(run_dir, rank)),
             info_keywords=("is_success",),
             override_existing=not cfg.resume,
         )
         if cfg.constant_obs:
             env = ConstantObservation(env)
-        return env
+        return EpisodeLog(env)
 
     return make
 
 
-def _save_model(model: Any, path: Path) -> bytes:
-    """Write an SB3 model's zip atomically to ``path``; return its bytes."""
-    buf = io.BytesIO()
-    model.save(buf)
-    atomic_write_bytes(path, buf.getvalue())
-    return buf.getvalue()
+def _run_meta(cfg: TrainConfig, env_cfg: Any) -> dict[str, Any]:
+    """The run's ``env_config.json`` (also stored in every policy zip and checkpoint of the run)."""
+    from wtkit import __version__
+
+    return {
+        "env_id": "wtkit/TurbineInspection-v0",
+        "wtkit_version": __version__,
+        "perception": cfg.perception,
+        "weights": cfg.weights,
+        "constant_obs": cfg.constant_obs,
+        "env_config": to_mapping(env_cfg),
+        "train": to_mapping(cfg),
+    }
 
 
-def _validation_callback(cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Any:
-    """Every ``eval_every`` steps: the greedy policy on the same ``eval_episodes`` validation episodes.
+def _save_model(model: Any, path: Path, run_meta: dict[str, Any]) -> bytes:
+    """Write an SB3 model's zip (with ``wtkit.json``) atomically to ``path``; return its bytes."""
+    from wtkit.rl.policy_io import policy_meta, policy_zip_bytes
 
-    Rows go to ``validation.csv`` (timesteps, success_rate, mean_return, mean_length) and to the
-    logger (``eval/*``); ``best_model.zip`` keeps the policy with the highest success rate (ties:
-    the higher mean return).
-    """
+    data = policy_zip_bytes(model, policy_meta(model, run_meta))
+    atomic_write_bytes(path, data)
+    return data
+
+
+# -- the plan: everything checked before the run folder is touched ----------------------------------
+
+
+@dataclass
+class _Plan:
+    """A run checked and ready to start: nothing of it has been written yet."""
+
+    cfg: TrainConfig
+    env_cfg: Any
+    run_dir: Path
+    device: str
+    run_meta: dict[str, Any]
+    probe_env: Any
+    """An environment built with the run's settings (the validation env; it proves the settings work)."""
+    resume: Any = None
+    """The :class:`~wtkit.rl.policy_io.Checkpoint` to continue from."""
+    init_state: dict[str, Any] | None = None
+    """``policy.pth`` of ``init_from``."""
+
+
+def _check_detector(weights: str) -> None:
+    """Refuse detector weights that cannot be read safely or do not detect ``rotor`` as class 0."""
+    from wtkit.detect.weights import load_checkpoint
+    from wtkit.sim.simulator import CLASS_NAMES
+
+    names = load_checkpoint(weights)["names"]
+    if not names or names[0] != CLASS_NAMES[0]:
+        raise ConfigError(
+            f"weights: {weights}: class 0 is {names[0] if names else None!r}, expected {CLASS_NAMES[0]!r} "
+            "(a detector trained on wtkit data, classes rotor, blade, tower)"
+        )
+
+
+def _plan(cfg: TrainConfig) -> _Plan:
+    """Read and check everything a run needs (config, checkpoint, weights, device, init_from, env)."""
     import gymnasium
-    import numpy as np
-    from stable_baselines3.common.callbacks import BaseCallback
 
-    import wtkit.rl  # noqa: F401
-    from wtkit.fsio import atomic_write_text
-    from wtkit.rl.evaluate import run_episodes, summarise
+    import wtkit.rl  # noqa: F401  (registers the env)
+    from wtkit.detect.weights import select_device
+    from wtkit.rl.policy_io import check_spaces, read_checkpoint, read_policy_file
 
-    env = gymnasium.make("wtkit/TurbineInspection-v0", perception=cfg.perception, weights=cfg.weights, config=env_cfg)
-
-    class _Validation(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            self.best: tuple[float, float] | None = None
-            self.rows = ["timesteps,success_rate,mean_return,mean_length"]
-
-        def _policy(self, obs: np.ndarray) -> int:
-            x = np.zeros_like(obs) if cfg.constant_obs else obs
-            return int(self.model.predict(x, deterministic=True)[0])
-
-        def _on_training_start(self) -> None:
-            start = self.model.num_timesteps
-            if cfg.resume:
-                self._restore(start)
-            # A run started from another policy's network validates that policy first, so that
-            # model.zip is never worse on validation than the policy the run started from.
-            if cfg.init_from is not None and start == 0:
-                self._check()
-
-        def _restore(self, start: int) -> None:
-            """Continue the validation record of a resumed run.
-
-            Rows up to the checkpoint are kept (later ones are measured again); the best score is
-            taken over every row, as best_model.zip holds the best policy validated so far.
-            """
-            path = run_dir / "validation.csv"
-            if not path.is_file() or not (run_dir / "best_model.zip").is_file():
-                return
-            for line in path.read_text().splitlines()[1:]:
-                try:
-                    t, success, ret = (float(v) for v in line.split(",")[:3])
-                except ValueError:
-                    continue
-                if t <= start:
-                    self.rows.append(line)
-                if self.best is None or (success, ret) > self.best:
-                    self.best = (success, ret)
-
-        def _on_step(self) -> bool:
-            if self.n_calls % max(1, cfg.eval_every // cfg.n_envs) == 0:
-                self._check()
-            return True
-
-        def _check(self) -> None:
-            stats = summarise(
-                "val", run_episodes(env, self._policy, cfg.eval_episodes, cfg.seed, seed_base=VALIDATION_SEED_BASE)
-            )
-            self.logger.record("eval/success_rate", stats.success_rate)
-            self.logger.record("eval/mean_reward", stats.mean_return)
-            self.logger.record("eval/mean_ep_length", stats.mean_length)
-            self.rows.append(
-                f"{self.num_timesteps},{stats.success_rate:.4f},{stats.mean_return:.4f},{stats.mean_length:.2f}"
-            )
-            atomic_write_text(run_dir / "validation.csv", "\n".join(self.rows) + "\n")
-            score = (stats.success_rate, stats.mean_return)
-            if self.best is None or score > self.best:
-                self.best = score
-                _save_model(self.model, run_dir / "best_model.zip")
-
-        def _on_training_end(self) -> None:
-            env.close()
-
-    return _Validation()
+    run_dir = next_run_dir(Path(cfg.project), cfg.name)
+    ckpt = None
+    if cfg.resume:
+        path = latest_checkpoint(run_dir)
+        if path is None:
+            raise ConfigError(f"resume: no checkpoint in {run_dir / 'checkpoints'} (nothing to resume)")
+        ckpt = read_checkpoint(path)
+        cfg = resume_config(cfg, ckpt.run["train"], path)
+        env_cfg = load_env_config(ckpt.run.get("env_config"))
+        done = int(ckpt.state.get("num_timesteps", 0))
+        if done > cfg.steps:
+            raise ConfigError(f"steps: {path} is at {done} steps, beyond --steps {cfg.steps} (pass a larger --steps)")
+        run_meta = dict(ckpt.run)
+        run_meta["train"] = {**run_meta["train"], "steps": cfg.steps}
+    else:
+        env_cfg = load_env_config(cfg.env_config)
+        run_meta = _run_meta(cfg, env_cfg)
+    device = str(select_device(cfg.device))
+    if cfg.weights is not None:
+        _check_detector(cfg.weights)
+    init = None
+    if cfg.init_from is not None and ckpt is None:
+        try:
+            init = read_policy_file(cfg.init_from)
+        except WtkitError as exc:
+            raise ConfigError(f"init_from: {exc}") from None
+    probe = gymnasium.make("wtkit/TurbineInspection-v0", perception=cfg.perception, weights=cfg.weights, config=env_cfg)
+    try:
+        for what, pf in (("init_from", init), ("resume", ckpt.policy if ckpt else None)):
+            if pf is None:
+                continue
+            try:
+                check_spaces(pf, probe.observation_space, probe.action_space)
+            except WtkitError as exc:
+                raise ConfigError(f"{what}: {exc}") from None
+            if pf.net_arch != tuple(cfg.net_arch):
+                raise ConfigError(
+                    f"{what}: {pf.name} does not fit this run's network (hidden layers {list(pf.net_arch)}, "
+                    f"expected {list(cfg.net_arch)})"
+                )
+        if ckpt is not None:
+            check_training_state(ckpt, cfg)
+            check_run_files(ckpt, run_dir, cfg.n_envs)
+    except BaseException:
+        probe.close()
+        raise
+    return _Plan(cfg, env_cfg, run_dir, device, run_meta, probe, ckpt, init.policy if init else None)
 
 
 def _progress_callback(progress: Callable[[int, int, float], None], total: int) -> Any:
+    """A callback reporting (timesteps, total, steps/s of this call) after every environment step."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class _Progress(BaseCallback):
@@ -287,150 +326,144 @@ def _progress_callback(progress: Callable[[int, int, float], None], total: int) 
     return _Progress()
 
 
-def _load_q_network(model: Any, path: str, device: str) -> None:
-    """Copy the Q-network (and its target) of the model.zip ``path`` into ``model``.
+# -- the run ----------------------------------------------------------------------------------------
 
-    Only the archive's ``policy.pth`` is read, with ``torch.load(weights_only=True)``.
-    """
-    from stable_baselines3.common.save_util import load_from_zip_file
 
-    try:
-        _, params, _ = load_from_zip_file(path, device=device, load_data=False)
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"init_from: cannot read {path} as a train-policy model.zip ({exc})") from None
-    state = params.get("policy")
-    if state is None:
-        raise ConfigError(f"init_from: {path} holds no policy weights (policy.pth)")
-    own = model.policy.state_dict()
-    bad = sorted(k for k in own if k not in state or tuple(state[k].shape) != tuple(own[k].shape))
-    if bad:
-        raise ConfigError(
-            f"init_from: {path} does not fit this run's network ({bad[0]}: expected "
-            f"{tuple(own[bad[0]].shape)}, found {tuple(state[bad[0]].shape) if bad[0] in state else 'nothing'})"
+def _start_outputs(plan: _Plan) -> None:
+    """The first writes of a run: a fresh run clears what an earlier run of the same name left; a
+    resumed one cuts its files back to the checkpoint (:func:`~wtkit.rl.checkpoint.rewind_run_files`)."""
+    cfg, run_dir, ckpt = plan.cfg, plan.run_dir, plan.resume
+    run_dir.mkdir(parents=True, exist_ok=True)
+    from wtkit.fsio import remove_stale_temps
+
+    remove_stale_temps(run_dir, recursive=True)  # left by a run killed while saving
+    if ckpt is None:
+        stale = [*run_dir.glob("monitor*.csv"), *run_dir.glob("trajectories*.jsonl")]
+        stale += [run_dir / "best_model.zip", run_dir / "validation.csv"]
+        stale += [p for p in (run_dir / "checkpoints").glob("rl_model_*_steps.*")]
+        for path in stale:
+            path.unlink(missing_ok=True)
+    else:
+        rewind_run_files(ckpt, run_dir, cfg.n_envs)
+    atomic_write_json(run_dir / "env_config.json", plan.run_meta)
+
+
+def _build_model(cfg: TrainConfig, venv: Any, device: str, run_dir: Path) -> Any:
+    """The run's stable-baselines3 DQN (seeded with ``cfg.seed``) on ``venv``."""
+    from stable_baselines3 import DQN
+
+    return DQN(
+        "MlpPolicy",
+        venv,
+        learning_rate=cfg.learning_rate,
+        buffer_size=cfg.buffer_size,
+        learning_starts=cfg.learning_starts,
+        batch_size=cfg.batch_size,
+        train_freq=cfg.train_freq,
+        gradient_steps=cfg.gradient_steps,
+        target_update_interval=cfg.target_update_interval,
+        exploration_fraction=cfg.exploration_fraction,
+        exploration_initial_eps=cfg.exploration_initial_eps,
+        exploration_final_eps=cfg.exploration_final_eps,
+        gamma=cfg.gamma,
+        n_steps=cfg.n_steps,
+        max_grad_norm=cfg.max_grad_norm,
+        policy_kwargs={"net_arch": list(cfg.net_arch)},
+        tensorboard_log=str(run_dir / "tb"),
+        seed=cfg.seed,
+        device=device,
+        verbose=0,
+    )
+
+
+def _make_venv(plan: _Plan) -> Any:
+    """The run's training environments (subprocesses when ``n_envs`` > 1)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    cfg = plan.cfg
+    factories = [_env_factory(i, cfg, plan.env_cfg, plan.run_dir) for i in range(cfg.n_envs)]
+    return SubprocVecEnv(factories, start_method="spawn") if cfg.n_envs > 1 else DummyVecEnv(factories)
+
+
+def _learn(model: Any, plan: _Plan, progress: Callable[[int, int, float], None] | None) -> float:
+    """Train ``model`` up to ``steps`` with the run's callbacks; return the wall time of it (s)."""
+    from stable_baselines3.common.callbacks import CallbackList
+
+    cfg, run_dir, ckpt = plan.cfg, plan.run_dir, plan.resume
+    validation = None
+    if cfg.eval_every > 0:
+        restored = ckpt.state.get("validation") if ckpt is not None else None
+        save_best = functools.partial(_save_model, path=run_dir / "best_model.zip", run_meta=plan.run_meta)
+        validation = validation_callback(cfg, plan.probe_env, run_dir, save_best, restored)
+    callbacks = [validation] if validation is not None else []
+    if progress is not None:
+        callbacks.append(_progress_callback(progress, cfg.steps))
+    callbacks.append(checkpoint_callback(cfg, run_dir, plan.run_meta, validation, ckpt))  # last: sets the RNGs
+    remaining = cfg.steps - model.num_timesteps
+    t0 = time.perf_counter()
+    if remaining > 0:
+        model.learn(
+            total_timesteps=remaining,
+            callback=CallbackList(callbacks),
+            tb_log_name="dqn",
+            reset_num_timesteps=ckpt is None,
+            log_interval=4,
         )
-    model.policy.load_state_dict({k: state[k] for k in own})
+    return time.perf_counter() - t0
 
 
 def train_policy(cfg: TrainConfig, progress: Callable[[int, int, float], None] | None = None) -> TrainResult:
     """Train a DQN on ``wtkit/TurbineInspection-v0`` and write the run folder.
+
+    Everything is checked before the run folder is touched (the config, detector weights, device,
+    ``init_from``, and for ``resume`` the checkpoint, its replay buffer and the run's files). A resumed
+    run takes its settings from the checkpoint (``steps``, ``device``, ``plots`` and the thread counts
+    may change) and continues exactly: its files and final policy are those of an uninterrupted run.
 
     Args:
         cfg: the run.
         progress: called after every environment step with (timesteps, total, steps/s).
     """
     import torch
-    from stable_baselines3 import DQN
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    from wtkit.rl.policy_io import load_policy_state
 
     torch.set_num_threads(cfg.torch_threads)
-    env_cfg = load_env_config(cfg.env_config)
-    project = Path(cfg.project)
-    run_dir = next_run_dir(project, cfg.name)
-    ckpt = latest_checkpoint(run_dir) if cfg.resume else None
-    if cfg.resume and ckpt is None:
-        raise ConfigError(f"resume: no checkpoint in {run_dir / 'checkpoints'} (nothing to resume)")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    if not cfg.resume:
-        stale_files = [run_dir / "best_model.zip", run_dir / "validation.csv"]
-        for stale in [*run_dir.glob("monitor*.csv"), *run_dir.glob("trajectories*.jsonl"), *stale_files]:
-            stale.unlink(missing_ok=True)
-    from wtkit import __version__
-
-    atomic_write_json(
-        run_dir / "env_config.json",
-        {
-            "env_id": "wtkit/TurbineInspection-v0",
-            "wtkit_version": __version__,
-            "perception": cfg.perception,
-            "weights": cfg.weights,
-            "constant_obs": cfg.constant_obs,
-            "env_config": to_mapping(env_cfg),
-            "train": to_mapping(cfg),
-        },
-    )
-    factories = [_env_factory(i, cfg, env_cfg, run_dir) for i in range(cfg.n_envs)]
-    venv = SubprocVecEnv(factories, start_method="spawn") if cfg.n_envs > 1 else DummyVecEnv(factories)
-    device = cfg.device
-    if device == "auto":
-        device = "cuda" if torch.cuda.is_available() else "cpu"
+    plan = _plan(cfg)
+    cfg, run_dir, ckpt = plan.cfg, plan.run_dir, plan.resume
+    venv = None
     try:
+        _start_outputs(plan)
+        venv = _make_venv(plan)
+        model = _build_model(cfg, venv, plan.device, run_dir)
         if ckpt is not None:
-            model = DQN.load(
-                str(ckpt),
-                env=venv,
-                device=device,
-                tensorboard_log=str(run_dir / "tb"),
-                custom_objects={"replay_buffer_class": None},  # rebuilt from n_steps, no spurious warning
-            )
-            buf = ckpt.with_name(ckpt.name.replace("rl_model_", "rl_model_replay_buffer_").replace(".zip", ".pkl"))
-            if buf.is_file():
-                model.load_replay_buffer(str(buf))
-            venv.seed(cfg.seed + model.num_timesteps)
-            log.info("resuming %s at %d steps", ckpt, model.num_timesteps)
-        else:
-            model = DQN(
-                "MlpPolicy",
-                venv,
-                learning_rate=cfg.learning_rate,
-                buffer_size=cfg.buffer_size,
-                learning_starts=cfg.learning_starts,
-                batch_size=cfg.batch_size,
-                train_freq=cfg.train_freq,
-                gradient_steps=cfg.gradient_steps,
-                target_update_interval=cfg.target_update_interval,
-                exploration_fraction=cfg.exploration_fraction,
-                exploration_initial_eps=cfg.exploration_initial_eps,
-                exploration_final_eps=cfg.exploration_final_eps,
-                gamma=cfg.gamma,
-                n_steps=cfg.n_steps,
-                max_grad_norm=cfg.max_grad_norm,
-                policy_kwargs={"net_arch": list(cfg.net_arch)},
-                tensorboard_log=str(run_dir / "tb"),
-                seed=cfg.seed,
-                device=device,
-                verbose=0,
-            )
-            if cfg.init_from is not None:
-                _load_q_network(model, cfg.init_from, device)
-        callbacks = [
-            CheckpointCallback(
-                save_freq=max(1, cfg.checkpoint_every // cfg.n_envs),
-                save_path=str(run_dir / "checkpoints"),
-                save_replay_buffer=True,
-            )
-        ]
-        if cfg.eval_every > 0:
-            callbacks.append(_validation_callback(cfg, env_cfg, run_dir))
-        if progress is not None:
-            callbacks.append(_progress_callback(progress, cfg.steps))
-        remaining = cfg.steps - model.num_timesteps
-        t0 = time.perf_counter()
+            restore_training_state(model, venv, ckpt)
+            log.info("resuming %s at %d steps", ckpt.path, model.num_timesteps)
+        elif plan.init_state is not None:
+            load_policy_state(model, plan.init_state, f"init_from: {cfg.init_from}")
         n0 = model.num_timesteps
-        if remaining > 0:
-            model.learn(
-                total_timesteps=remaining,
-                callback=CallbackList(callbacks),
-                tb_log_name="dqn",
-                reset_num_timesteps=ckpt is None,
-                log_interval=4,
-            )
-        wall = time.perf_counter() - t0
-        last = _save_model(model, run_dir / "last_model.zip")
+        wall = _learn(model, plan, progress)
+        last = _save_model(model, run_dir / "last_model.zip", plan.run_meta)
         best = run_dir / "best_model.zip"
-        chosen = best.read_bytes() if best.is_file() else last
-        model_path = atomic_write_bytes(run_dir / "model.zip", chosen)
-        rew = [e["r"] for e in model.ep_info_buffer]
-        lens = [e["l"] for e in model.ep_info_buffer]
+        model_path = atomic_write_bytes(run_dir / "model.zip", best.read_bytes() if best.is_file() else last)
     finally:
-        venv.close()
+        if venv is not None:
+            venv.close()
+        plan.probe_env.close()
+    return _finish(plan, model, model_path, wall, model.num_timesteps - n0)
+
+
+def _finish(plan: _Plan, model: Any, model_path: Path, wall: float, done: int) -> TrainResult:
+    """Plots and ``summary.json`` of a trained run (``done``: the steps this call trained)."""
+    cfg, run_dir, ckpt = plan.cfg, plan.run_dir, plan.resume
+    rew = [e["r"] for e in model.ep_info_buffer]
+    lens = [e["l"] for e in model.ep_info_buffer]
     plots: tuple[Path, ...] = ()
     if cfg.plots:
         from wtkit.viz.rl_plots import plot_training_run
 
-        plots = tuple(plot_training_run(run_dir, env_cfg))
+        plots = tuple(plot_training_run(run_dir, plan.env_cfg))
     episodes = _count_episodes(run_dir)
-    done = model.num_timesteps - n0
     atomic_write_json(
         run_dir / "summary.json",
         {
@@ -440,7 +473,7 @@ def train_policy(cfg: TrainConfig, progress: Callable[[int, int, float], None] |
             "steps_per_s": round(done / wall, 2) if wall > 0 else None,
             "ep_rew_mean_last100": float(sum(rew) / len(rew)) if rew else None,
             "ep_len_mean_last100": float(sum(lens) / len(lens)) if lens else None,
-            "resumed_from": str(ckpt) if ckpt is not None else None,
+            "resumed_from": str(ckpt.path) if ckpt is not None else None,
         },
     )
     return TrainResult(
@@ -457,6 +490,7 @@ def train_policy(cfg: TrainConfig, progress: Callable[[int, int, float], None] |
 
 
 def _count_episodes(run_dir: Path) -> int:
+    """Episodes recorded in the run's monitor files."""
     n = 0
     for f in run_dir.glob("monitor*.csv"):
         lines = f.read_text(encoding="utf-8").splitlines()

@@ -43,16 +43,23 @@ def _figure(*args: Any, **kwargs: Any) -> Any:
 
 
 def read_monitor(run_dir: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Episodes of all ``monitor*.csv`` files ordered by end time: (steps_at_end, returns, lengths)."""
-    rows: list[tuple[float, float, int]] = []
-    for f in sorted(Path(run_dir).glob("monitor*.csv")):
+    """Episodes of all ``monitor*.csv`` files in the order they ended: (steps_at_end, returns, lengths).
+
+    The order comes from each environment's own step count at the episode's end (the running sum of
+    its file's ``l`` column; environments of a vector env step in lockstep), ties broken by file, not
+    from the wall-clock ``t`` column, which restarts when a run is resumed.
+    """
+    rows: list[tuple[int, int, float, int]] = []
+    for k, f in enumerate(sorted(Path(run_dir).glob("monitor*.csv"))):
         with f.open(encoding="utf-8") as fh:
             lines = [ln for ln in fh if not ln.startswith("#")]
+        env_steps = 0
         for row in csv.DictReader(lines):
-            rows.append((float(row["t"]), float(row["r"]), int(row["l"])))
+            env_steps += int(row["l"])
+            rows.append((env_steps, k, float(row["r"]), int(row["l"])))
     rows.sort()
-    r = np.array([x[1] for x in rows], dtype=np.float64)
-    ln = np.array([x[2] for x in rows], dtype=np.int64)
+    r = np.array([x[2] for x in rows], dtype=np.float64)
+    ln = np.array([x[3] for x in rows], dtype=np.int64)
     return np.cumsum(ln), r, ln
 
 

@@ -1,0 +1,30 @@
+"""Learning-curve input: episodes read back from stable-baselines3 monitor files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from wtkit.viz.rl_plots import read_monitor
+
+HEADER = '#{"t_start": 0.0, "env_id": "wtkit/TurbineInspection-v0"}\nr,l,t\n'
+
+
+def test_episodes_keep_their_order_when_the_clock_restarts(tmp_path: Path) -> None:
+    # A resumed run: the wall-clock column restarts at the resume (episodes 3 and 4 have small t).
+    (tmp_path / "monitor.csv").write_text(HEADER + "1.0,10,50.0\n2.0,20,90.0\n3.0,5,1.0\n4.0,7,3.0\n")
+    steps, returns, lengths = read_monitor(tmp_path)
+    np.testing.assert_array_equal(returns, [1.0, 2.0, 3.0, 4.0])
+    np.testing.assert_array_equal(lengths, [10, 20, 5, 7])
+    np.testing.assert_array_equal(steps, [10, 30, 35, 42])
+
+
+def test_episodes_of_several_environments_interleave_by_their_steps(tmp_path: Path) -> None:
+    # Two lockstep environments: env 0 ends episodes at its steps 10 and 25, env 1 at 8 and 30.
+    (tmp_path / "monitor.csv").write_text(HEADER + "1.0,10,9.0\n2.0,15,9.5\n")
+    (tmp_path / "monitor_1.csv.monitor.csv").write_text(HEADER + "10.0,8,1.0\n20.0,22,2.0\n")
+    steps, returns, lengths = read_monitor(tmp_path)
+    np.testing.assert_array_equal(returns, [10.0, 1.0, 2.0, 20.0])
+    np.testing.assert_array_equal(lengths, [8, 10, 15, 22])
+    np.testing.assert_array_equal(steps, np.cumsum([8, 10, 15, 22]))

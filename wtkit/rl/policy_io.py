@@ -1,0 +1,531 @@
+"""Policy files read without running code: DQN ``.zip`` files, training checkpoints, replay buffers.
+
+A stable-baselines3 zip holds ``policy.pth`` and ``policy.optimizer.pth`` (torch state dicts), ``data``
+(JSON; every field that is not plain JSON is a cloudpickle string under ``":serialized:"``, beside
+readable copies of some of its attributes) and two version files. stable-baselines3's own ``load``
+unpickles those strings, so a crafted file runs whatever it carries. Here:
+
+- tensors are read with ``torch.load(weights_only=True)`` (plain tensors and containers only);
+- ``data`` is parsed as JSON and its ``":serialized:"`` strings are dropped unread; only readable
+  values are used (observation shape, number of actions, ``net_arch``);
+- the network is built by wtkit (an ``MlpPolicy`` DQN with the file's ``net_arch``) for the
+  environment's observation and action spaces, which the file must match;
+- files written by wtkit carry a ``wtkit.json`` member (the run's settings, and in a checkpoint the
+  training state); replay buffers are ``.npz`` files read with ``allow_pickle=False``.
+
+The zips wtkit writes stay stable-baselines3 zips (``DQN.load`` reads them where the file is trusted).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import re
+import zipfile
+import zlib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import gymnasium
+import numpy as np
+
+from wtkit.errors import WeightsError
+
+WTKIT_MEMBER = "wtkit.json"
+"""wtkit's own metadata inside a policy zip (plain JSON)."""
+BEST_MEMBER = "best_model.zip"
+"""Inside a checkpoint: the run's best_model.zip at that step (restored on resume)."""
+POLICY_FORMAT = "wtkit-dqn"
+CHECKPOINT_FORMAT = "wtkit-dqn-checkpoint"
+FORMAT_VERSION = 1
+N_ACTIONS = 7
+"""``Discrete(7)``: the action space of ``wtkit/TurbineInspection-v0``."""
+MAX_JSON_BYTES = 16 << 20
+"""Largest ``data`` / ``wtkit.json`` member read (ours are a few kB)."""
+MAX_TENSOR_BYTES = 1 << 30
+"""Largest ``.pth`` member read (a 2 x 128 MLP with its optimizer state is under 1 MB)."""
+REPLAY_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+_GLOBAL_IN_MESSAGE = re.compile(r"GLOBAL ([\w.]+)")
+_LAYER_KEY = re.compile(r"(q_net|q_net_target)\.q_net\.(\d+)\.(weight|bias)")
+
+
+@dataclass(frozen=True)
+class PolicyFile:
+    """What a policy zip holds, read without unpickling anything."""
+
+    name: str
+    """The file (or ``file:member``) named in errors."""
+    policy: dict[str, Any]
+    """``policy.pth``: the DQN policy's state dict (``q_net.*`` and ``q_net_target.*`` tensors)."""
+    optimizer: dict[str, Any] | None
+    """``policy.optimizer.pth`` (Adam state) when asked for."""
+    data: dict[str, Any]
+    """The readable fields of ``data`` (``":serialized:"`` strings removed)."""
+    wtkit: dict[str, Any]
+    """The ``wtkit.json`` member; empty for zips written by stable-baselines3 alone."""
+    obs_shape: tuple[int, ...]
+    n_actions: int
+    net_arch: tuple[int, ...]
+    members: dict[str, bytes] = field(default_factory=dict)
+    """Raw bytes of the other members asked for (e.g. a checkpoint's ``best_model.zip``)."""
+
+    @property
+    def run_meta(self) -> dict[str, Any]:
+        """The run's ``env_config.json`` content as stored in the zip (empty when absent)."""
+        run = self.wtkit.get("run")
+        return dict(run) if isinstance(run, Mapping) else {}
+
+
+def env_spaces() -> tuple[Any, Any]:
+    """The observation and action spaces of ``wtkit/TurbineInspection-v0`` (without building it)."""
+    from wtkit.rl.observation import OBS_DIM
+
+    return gymnasium.spaces.Box(-1.0, 1.0, (OBS_DIM,), dtype=np.float32), gymnasium.spaces.Discrete(N_ACTIONS)
+
+
+# -- reading ------------------------------------------------------------------------------------
+
+
+def _strip_serialized(value: Any) -> Any:
+    """JSON with every ``":serialized:"`` string removed (never decoded)."""
+    if isinstance(value, dict):
+        return {k: _strip_serialized(v) for k, v in value.items() if k != ":serialized:"}
+    if isinstance(value, list):
+        return [_strip_serialized(v) for v in value]
+    return value
+
+
+def _member(zf: zipfile.ZipFile, member: str, name: str, limit: int) -> bytes:
+    try:
+        info = zf.getinfo(member)
+    except KeyError:
+        raise WeightsError(f"{name}: no {member} in the zip (not a stable-baselines3 DQN policy file)") from None
+    if info.file_size > limit:
+        raise WeightsError(f"{name}: {member} is {info.file_size} bytes, more than the {limit} read for it")
+    try:
+        return zf.read(member)
+    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, RuntimeError, NotImplementedError) as exc:
+        raise WeightsError(f"{name}: cannot read {member} ({exc})") from None
+
+
+def _json_member(zf: zipfile.ZipFile, member: str, name: str) -> dict[str, Any]:
+    raw = _member(zf, member, name, MAX_JSON_BYTES)
+    try:
+        obj = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise WeightsError(f"{name}: {member} is not JSON ({str(exc).splitlines()[0]})") from None
+    if not isinstance(obj, dict):
+        raise WeightsError(f"{name}: {member} holds a JSON {type(obj).__name__}, expected an object")
+    return _strip_serialized(obj)
+
+
+def load_tensors(raw: bytes | IO[bytes], name: str) -> Any:
+    """``torch.load(weights_only=True)`` on CPU; a refused pickle is a one-line :class:`WeightsError`."""
+    import torch
+
+    try:
+        return torch.load(io.BytesIO(raw) if isinstance(raw, bytes) else raw, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - UnpicklingError, RuntimeError (bad archive), EOFError, ...
+        text = str(exc)
+        found = _GLOBAL_IN_MESSAGE.search(text)
+        if found:
+            raise WeightsError(
+                f"{name}: refusing to load, it asks to unpickle {found.group(1)} (only plain tensors are read)"
+            ) from None
+        first = text.split("WeightsUnpickler error:", 1)[-1].strip().splitlines()
+        raise WeightsError(f"{name}: not a plain tensor file ({first[0] if first else type(exc).__name__})") from None
+
+
+def _mlp_layout(state: Mapping[str, Any], name: str) -> tuple[int, tuple[int, ...], int]:
+    """(observation size, hidden sizes, actions) of a DQN MlpPolicy state dict, checked for consistency."""
+    import torch
+
+    layers: dict[str, dict[int, dict[str, tuple[int, ...]]]] = {"q_net": {}, "q_net_target": {}}
+    for key, value in state.items():
+        m = _LAYER_KEY.fullmatch(str(key))
+        if m is None or not isinstance(value, torch.Tensor):
+            what = type(value).__name__ if m is not None else repr(key)
+            raise WeightsError(f"{name}: policy.pth holds {what}, not the tensors of a DQN MlpPolicy")
+        layers[m.group(1)].setdefault(int(m.group(2)), {})[m.group(3)] = tuple(value.shape)
+    nets = []
+    for net, by_index in layers.items():
+        if sorted(by_index) != list(range(0, 2 * len(by_index), 2)):  # Linear layers at 0, 2, ... (ReLU between)
+            raise WeightsError(f"{name}: policy.pth layers {net}.q_net.{sorted(by_index)} are not a DQN MlpPolicy's")
+        dims = []
+        for i in sorted(by_index):
+            w, b = by_index[i].get("weight"), by_index[i].get("bias")
+            if w is None or b is None or len(w) != 2 or b != (w[0],) or (dims and dims[-1][0] != w[1]):
+                raise WeightsError(f"{name}: policy.pth layer {net}.q_net.{i} has shapes {by_index[i]}, not an MLP")
+            dims.append(w)
+        if not dims:
+            raise WeightsError(f"{name}: policy.pth holds no {net} (not a DQN policy)")
+        nets.append(dims)
+    if nets[0] != nets[1]:
+        raise WeightsError(f"{name}: policy.pth: the target network's shapes differ from the Q-network's")
+    dims = nets[0]
+    return dims[0][1], tuple(d[0] for d in dims[:-1]), dims[-1][0]
+
+
+def _int_field(value: Any) -> int | None:
+    try:
+        return int(value)
+    except (TypeError, ValueError):
+        return None
+
+
+def _read_zip(zf: zipfile.ZipFile, name: str, optimizer: bool, members: tuple[str, ...]) -> PolicyFile:
+    names = set(zf.namelist())
+    data = _json_member(zf, "data", name) if "data" in names else {}
+    meta = _json_member(zf, WTKIT_MEMBER, name) if WTKIT_MEMBER in names else {}
+    state = load_tensors(_member(zf, "policy.pth", name, MAX_TENSOR_BYTES), f"{name}: policy.pth")
+    if not isinstance(state, Mapping):
+        raise WeightsError(f"{name}: policy.pth holds {type(state).__name__!r}, expected a state dict of tensors")
+    obs_dim, net_arch, n_actions = _mlp_layout(state, name)
+    kwargs = data.get("policy_kwargs", {})
+    if not isinstance(kwargs, dict) or ":type:" in kwargs or set(kwargs) - {"net_arch"}:
+        keys = sorted(k for k in kwargs if not k.startswith(":")) if isinstance(kwargs, dict) else kwargs
+        raise WeightsError(f"{name}: policy_kwargs {keys} are not read by wtkit (it builds MlpPolicy from net_arch)")
+    if "net_arch" in kwargs and kwargs["net_arch"] != list(net_arch):
+        raise WeightsError(
+            f"{name}: policy_kwargs net_arch {kwargs['net_arch']} differs from policy.pth's {list(net_arch)}"
+        )
+    # the spaces the file declares (readable fields of data; wtkit.json for our files) must match its tensors
+    space = data.get("observation_space")
+    declared = meta.get("observation_shape", space.get("_shape") if isinstance(space, dict) else None)
+    if declared is not None and list(declared) != [obs_dim]:
+        raise WeightsError(
+            f"{name}: declares observation shape {tuple(declared)} but its network takes {obs_dim} inputs"
+        )
+    act = data.get("action_space")
+    n_declared = _int_field(meta.get("n_actions", act.get("n") if isinstance(act, dict) else None))
+    if n_declared is not None and n_declared != n_actions:
+        raise WeightsError(f"{name}: declares {n_declared} actions but its network has {n_actions} outputs")
+    opt = None
+    if optimizer:
+        opt = load_tensors(_member(zf, "policy.optimizer.pth", name, MAX_TENSOR_BYTES), f"{name}: policy.optimizer.pth")
+        if not isinstance(opt, Mapping) or not {"state", "param_groups"} <= set(opt):
+            raise WeightsError(f"{name}: policy.optimizer.pth is not an optimizer state dict")
+        opt = dict(opt)
+    extra = {m: _member(zf, m, name, MAX_TENSOR_BYTES) for m in members if m in names}
+    return PolicyFile(
+        name=name,
+        policy=dict(state),
+        optimizer=opt,
+        data=data,
+        wtkit=meta,
+        obs_shape=(obs_dim,),
+        n_actions=n_actions,
+        net_arch=net_arch,
+        members=extra,
+    )
+
+
+def read_policy_file(
+    source: str | Path | bytes, *, name: str | None = None, optimizer: bool = False, members: tuple[str, ...] = ()
+) -> PolicyFile:
+    """Read a DQN policy zip (a path or its bytes) without executing anything in it.
+
+    Args:
+        source: the zip's path, or its bytes.
+        name: how errors name the file (default: the path).
+        optimizer: also read ``policy.optimizer.pth``.
+        members: further members to return raw (absent ones are left out).
+
+    Raises:
+        WeightsError: one line naming the file: missing, not a zip, a member that is not plain
+            tensors / JSON, or a network that is not a DQN MlpPolicy.
+    """
+    label = name or str(source if not isinstance(source, bytes) else "<bytes>")
+    if not isinstance(source, bytes):
+        path = Path(source)
+        if not path.is_file():
+            raise WeightsError(f"{path}: policy file not found (expected a train-policy model.zip)")
+    try:
+        zf = zipfile.ZipFile(io.BytesIO(source) if isinstance(source, bytes) else source)
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+        raise WeightsError(f"{label}: not a policy zip ({exc})") from None
+    with zf:
+        return _read_zip(zf, label, optimizer, members)
+
+
+def read_policy_state(path: str | Path) -> dict[str, Any]:
+    """The ``policy.pth`` state dict of a policy zip (plain tensors; nothing is unpickled)."""
+    return read_policy_file(path).policy
+
+
+def check_spaces(pf: PolicyFile, observation_space: Any, action_space: Any) -> None:
+    """Refuse a policy whose observation shape or number of actions differs from the environment's."""
+    obs = tuple(observation_space.shape)
+    n = _int_field(getattr(action_space, "n", None))
+    if pf.obs_shape != obs:
+        raise WeightsError(f"{pf.name}: observation shape {pf.obs_shape} does not match the environment's {obs}")
+    if pf.n_actions != n:
+        raise WeightsError(f"{pf.name}: {pf.n_actions} actions do not match the environment's {n}")
+
+
+class _SpacesOnly(gymnasium.Env):
+    """Only the spaces of an environment: enough to build a DQN that predicts (it cannot step)."""
+
+    def __init__(self, observation_space: Any, action_space: Any) -> None:
+        self.observation_space = observation_space
+        self.action_space = action_space
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> Any:
+        raise RuntimeError("a policy loaded for prediction has no environment to reset")
+
+    def step(self, action: Any) -> Any:
+        raise RuntimeError("a policy loaded for prediction has no environment to step")
+
+
+def load_policy_state(model: Any, state: Mapping[str, Any], name: str) -> None:
+    """Copy a ``policy.pth`` state dict into ``model.policy`` (strict: same keys and shapes)."""
+    own = model.policy.state_dict()
+    bad = sorted(k for k in own if k not in state or tuple(state[k].shape) != tuple(own[k].shape))
+    extra = sorted(k for k in state if k not in own)
+    if bad or extra:
+        k = (bad or extra)[0]
+        found = tuple(state[k].shape) if k in state else "nothing"
+        expected = tuple(own[k].shape) if k in own else "nothing"
+        raise WeightsError(f"{name}: does not fit this network ({k}: expected {expected}, found {found})")
+    model.policy.load_state_dict(dict(state))
+
+
+def load_dqn(path: str | Path, env: Any = None, device: str = "cpu") -> Any:
+    """A stable-baselines3 ``DQN`` (MlpPolicy) with the weights of a policy zip, for prediction.
+
+    Nothing in the file is unpickled (see the module docstring). The observation and action spaces
+    are those of ``env`` (a gymnasium env or VecEnv) or, without one, of
+    ``wtkit/TurbineInspection-v0``; the file must match them.
+
+    Raises:
+        WeightsError: one line naming the file and what is wrong with it.
+    """
+    return dqn_from_file(read_policy_file(path), env, device)
+
+
+def dqn_from_file(pf: PolicyFile, env: Any = None, device: str = "cpu") -> Any:
+    """:func:`load_dqn` for a file already read. The model's replay buffer holds one transition: it
+    predicts, it is not meant to train (:mod:`wtkit.rl.train` builds its own DQN)."""
+    from stable_baselines3 import DQN
+
+    obs_space, act_space = (env.observation_space, env.action_space) if env is not None else env_spaces()
+    check_spaces(pf, obs_space, act_space)
+    model = DQN(
+        "MlpPolicy",
+        env if env is not None else _SpacesOnly(obs_space, act_space),
+        buffer_size=1,
+        learning_starts=0,
+        policy_kwargs={"net_arch": list(pf.net_arch)},
+        device=device,
+        verbose=0,
+    )
+    load_policy_state(model, pf.policy, pf.name)
+    model.policy.set_training_mode(False)
+    return model
+
+
+# -- writing ------------------------------------------------------------------------------------
+
+
+def policy_zip_bytes(model: Any, meta: Mapping[str, Any], members: Mapping[str, bytes] | None = None) -> bytes:
+    """stable-baselines3's zip of ``model`` with ``wtkit.json`` (``meta``) and further raw members added."""
+    buf = io.BytesIO()
+    model.save(buf)
+    with zipfile.ZipFile(buf, mode="a", compression=zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr(WTKIT_MEMBER, json.dumps(dict(meta), indent=1))
+        for name, raw in (members or {}).items():
+            zf.writestr(name, raw, compress_type=zipfile.ZIP_STORED)
+    return buf.getvalue()
+
+
+def policy_meta(model: Any, run: Mapping[str, Any] | None = None, fmt: str = POLICY_FORMAT) -> dict[str, Any]:
+    """The ``wtkit.json`` of a policy zip: format, spaces, network and (optionally) the run's settings."""
+    from wtkit import __version__
+
+    net_arch = [int(v) for v in model.policy.net_arch]
+    return {
+        "format": fmt,
+        "format_version": FORMAT_VERSION,
+        "wtkit_version": __version__,
+        "algorithm": "DQN",
+        "policy": "MlpPolicy",
+        "observation_shape": [int(v) for v in model.observation_space.shape],
+        "n_actions": int(model.action_space.n),
+        "net_arch": net_arch,
+        "num_timesteps": int(model.num_timesteps),
+        "run": dict(run) if run is not None else None,
+    }
+
+
+def save_replay_buffer(buffer: Any, fh: IO[bytes]) -> None:
+    """Write the filled part of a stable-baselines3 ``ReplayBuffer`` as ``.npz`` (no pickled objects)."""
+    n = buffer.buffer_size if buffer.full else buffer.pos
+    arrays = {k: np.ascontiguousarray(getattr(buffer, k)[:n]) for k in REPLAY_FIELDS}
+    np.savez(
+        fh,
+        pos=np.int64(buffer.pos),
+        full=np.bool_(buffer.full),
+        buffer_size=np.int64(buffer.buffer_size),
+        n_envs=np.int64(buffer.n_envs),
+        **arrays,
+    )
+
+
+def file_sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a file (read in 1 MiB blocks)."""
+    h = hashlib.sha256()
+    with Path(path).open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+# -- training checkpoints -----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """A ``train-policy`` checkpoint, read and checked without unpickling anything."""
+
+    path: Path
+    policy: PolicyFile
+    """The zip (with its optimizer state and, when the run had one, its best model at that step)."""
+    state: dict[str, Any]
+    """The ``training`` section of its ``wtkit.json``: counters, RNG states, episodes in progress, ..."""
+    run: dict[str, Any]
+    """The run's ``env_config.json`` content at that step."""
+    replay: dict[str, Any]
+    """The replay buffer's arrays (``REPLAY_FIELDS``) and ``pos``, ``full``, ``buffer_size``, ``n_envs``."""
+    best_model: bytes | None
+    """The run's ``best_model.zip`` at that step (already checked to be a readable policy)."""
+
+
+def replay_buffer_path(checkpoint: Path) -> Path:
+    """The ``.npz`` replay buffer beside a ``rl_model_<N>_steps.zip`` checkpoint."""
+    return checkpoint.with_name(checkpoint.name.replace("rl_model_", "rl_model_replay_buffer_")).with_suffix(".npz")
+
+
+def read_replay_buffer(path: str | Path) -> dict[str, Any]:
+    """The arrays of a :func:`save_replay_buffer` file, read with ``allow_pickle=False`` and checked for consistency.
+
+    Raises:
+        WeightsError: a pickle, not an ``.npz``, missing or inconsistent arrays.
+    """
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            if not isinstance(npz, np.lib.npyio.NpzFile):
+                raise WeightsError(f"{path}: a single array, expected a replay-buffer .npz")
+            missing = [k for k in ("pos", "full", "buffer_size", "n_envs", *REPLAY_FIELDS) if k not in npz.files]
+            if missing:
+                raise WeightsError(f"{path}: no {missing[0]!r} array (not a wtkit replay buffer)")
+            out: dict[str, Any] = {k: npz[k] for k in REPLAY_FIELDS}
+            out.update(pos=int(npz["pos"]), full=bool(npz["full"]))
+            out.update(buffer_size=int(npz["buffer_size"]), n_envs=int(npz["n_envs"]))
+    except WeightsError:
+        raise
+    except FileNotFoundError:
+        raise WeightsError(f"{path}: replay buffer not found") from None
+    except ValueError as exc:
+        if "pickle" in str(exc):
+            raise WeightsError(
+                f"{path}: holds pickled data, which wtkit does not load (expected .npz arrays)"
+            ) from None
+        raise WeightsError(f"{path}: not a replay-buffer .npz ({exc})") from None
+    except (OSError, EOFError, zipfile.BadZipFile, zlib.error, TypeError) as exc:
+        raise WeightsError(f"{path}: cannot read the replay buffer ({exc})") from None
+    size, pos, full = out["buffer_size"], out["pos"], out["full"]
+    n = size if full else pos
+    if not 0 <= pos < size or out["n_envs"] < 1:
+        raise WeightsError(f"{path}: position {pos} outside the buffer of {size}")
+    lengths = {k: out[k].shape[:2] for k in REPLAY_FIELDS}
+    if any(s != (n, out["n_envs"]) for s in lengths.values()):
+        raise WeightsError(f"{path}: arrays of {lengths}, expected {n} x {out['n_envs']} transitions each")
+    return out
+
+
+def fill_replay_buffer(buffer: Any, replay: Mapping[str, Any], name: str) -> None:
+    """Copy :func:`read_replay_buffer` arrays into a freshly built stable-baselines3 ``ReplayBuffer``."""
+    check_replay_fits(buffer.buffer_size, buffer.n_envs, {k: getattr(buffer, k) for k in REPLAY_FIELDS}, replay, name)
+    n = replay["buffer_size"] if replay["full"] else replay["pos"]
+    for k in REPLAY_FIELDS:
+        getattr(buffer, k)[:n] = replay[k]
+    buffer.pos, buffer.full = replay["pos"], replay["full"]
+
+
+def check_replay_fits(size: int, n_envs: int, own: Mapping[str, Any], replay: Mapping[str, Any], name: str) -> None:
+    """Refuse replay arrays whose buffer size, environments, dtypes or shapes differ from ``own``'s."""
+    if (replay["buffer_size"], replay["n_envs"]) != (size, n_envs):
+        raise WeightsError(
+            f"{name}: a buffer of {replay['buffer_size']} x {replay['n_envs']} environments, "
+            f"this run's holds {size} x {n_envs}"
+        )
+    for k in REPLAY_FIELDS:
+        arr, ref = replay[k], own[k]
+        if arr.dtype != ref.dtype or arr.shape[2:] != ref.shape[2:]:
+            raise WeightsError(
+                f"{name}: {k} is {arr.dtype}{list(arr.shape[2:])}, expected {ref.dtype}{list(ref.shape[2:])}"
+            )
+
+
+def read_checkpoint(path: str | Path) -> Checkpoint:
+    """Read a ``train-policy`` checkpoint zip and its replay buffer; nothing in them is unpickled.
+
+    Raises:
+        WeightsError: unreadable or crafted files, a checkpoint written by stable-baselines3's own
+            ``CheckpointCallback`` (its state is pickled), or a replay buffer that does not belong to it.
+    """
+    path = Path(path)
+    pf = read_policy_file(path, optimizer=True, members=(BEST_MEMBER,))
+    meta = pf.wtkit
+    if meta.get("format") != CHECKPOINT_FORMAT or not isinstance(meta.get("training"), dict):
+        raise WeightsError(
+            f"{path}: holds no wtkit training state (a checkpoint of an older wtkit or of stable-baselines3, whose "
+            "state is pickled and is not loaded); start a new run, or start one from it with --init-from"
+        )
+    if not isinstance(meta.get("run"), dict) or not isinstance(meta["run"].get("train"), dict):
+        raise WeightsError(f"{path}: wtkit.json has no run settings")
+    state = meta["training"]
+    buf = replay_buffer_path(path)
+    recorded = state.get("replay_buffer", {})
+    if not buf.is_file():
+        old = buf.with_suffix(".pkl")
+        hint = f" ({old.name} is a pickle, which wtkit does not load)" if old.is_file() else ""
+        raise WeightsError(f"{path}: its replay buffer {buf.name} is missing{hint}")
+    if isinstance(recorded, dict) and recorded.get("sha256") not in (None, file_sha256(buf)):
+        raise WeightsError(f"{buf}: does not belong to {path.name} (its SHA-256 differs from the recorded one)")
+    replay = read_replay_buffer(buf)
+    best = pf.members.get(BEST_MEMBER)
+    if best is not None:
+        read_policy_file(best, name=f"{path}:{BEST_MEMBER}")
+    return Checkpoint(path=path, policy=pf, state=state, run=dict(meta["run"]), replay=replay, best_model=best)
+
+
+__all__ = [
+    "BEST_MEMBER",
+    "CHECKPOINT_FORMAT",
+    "POLICY_FORMAT",
+    "WTKIT_MEMBER",
+    "check_replay_fits",
+    "check_spaces",
+    "Checkpoint",
+    "dqn_from_file",
+    "env_spaces",
+    "file_sha256",
+    "fill_replay_buffer",
+    "load_dqn",
+    "load_policy_state",
+    "load_tensors",
+    "policy_meta",
+    "policy_zip_bytes",
+    "PolicyFile",
+    "read_checkpoint",
+    "read_policy_file",
+    "read_policy_state",
+    "read_replay_buffer",
+    "replay_buffer_path",
+    "save_replay_buffer",
+]
