@@ -398,6 +398,32 @@ def test_eval_of_a_coco_only_folder(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "annotation 0: category_id 7 is not in 'categories'" in res.output
 
 
+def test_eval_reports_name_paths_as_given_or_relative_to_the_current_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Reports committed with the docs (docs/real/*.json) name no machine path."""
+    from wtkit.eval.run import report_path
+
+    root = tmp_path / "work"
+    items = _tiny_photos(root / "export" / "images" / "test")
+    (root / "export" / "data.yaml").write_text("test: images/test\nnames: [rotor, blade, tower]\n")
+    _perfect_predictions(items, root / "p.json")
+    outside = _perfect_predictions(items, tmp_path / "elsewhere.json")
+    monkeypatch.chdir(root)
+    runner = CliRunner()
+    base = ["eval", "--map", "--split", "test", "--json-out", "r.json"]
+    res = runner.invoke(app, [*base, "--data", str(root / "export" / "data.yaml"), "--predictions", "./p.json"])
+    assert res.exit_code == 0, res.output
+    run = json.loads((root / "r.json").read_text())["run"]
+    assert run["data"] == "export/data.yaml" and run["predictions"] == "p.json"  # under the folder; as given
+    res = runner.invoke(app, [*base, "--data", "export/data.yaml", "--predictions", str(outside)])
+    assert res.exit_code == 0, res.output
+    run = json.loads((root / "r.json").read_text())["run"]
+    assert run["data"] == "export/data.yaml" and run["predictions"] == str(outside)  # outside: absolute
+    assert report_path(root / "w" / "best.pt") == "w/best.pt"
+    assert report_path("yolov5s") == "yolov5s" and report_path("https://x.org/a.pt") == "https://x.org/a.pt"
+
+
 def test_eval_of_an_imported_dataset_from_its_coco_file(photos: tuple[Path, Path], tmp_path: Path) -> None:
     """The COCO file import-masks writes scores as its YOLO labels do."""
     images, masks = photos

@@ -56,6 +56,20 @@ def eval_command(
         Path | None,
         typer.Option("--save-predictions", help="Write the predictions as COCO-results JSON.", dir_okay=False),
     ] = None,
+    error_figures: Annotated[
+        Path | None,
+        typer.Option(
+            "--error-figures",
+            help="Folder for false_positives.png, misses.png and (--example) examples.png: small PNGs of the "
+            "most confident false positives and largest misses.",
+        ),
+    ] = None,
+    example: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--example", help="Image id (file stem) drawn in --error-figures' examples.png (repeatable, in order)."
+        ),
+    ] = None,
     policy: Annotated[
         Path | None,
         typer.Option(
@@ -99,6 +113,7 @@ def eval_command(
         ("--json-out", json_out, False),
         ("--plots", plots, True),
         ("--save-predictions", save_predictions, False),
+        ("--error-figures", error_figures, True),
     ):
         if path is not None:  # refused now, not after the inference or the episodes
             check_writable(path, is_dir=is_dir, field=option)
@@ -142,6 +157,8 @@ def eval_command(
             json_out=json_out,
             plots=plots,
             save_predictions=save_predictions,
+            error_figures=error_figures,
+            examples=tuple(example or ()),
         )
     )
 

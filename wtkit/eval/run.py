@@ -5,6 +5,7 @@ COCO-results file), score them, and write the requested artefacts.
 from __future__ import annotations
 
 import logging
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -12,6 +13,7 @@ from pathlib import Path
 
 from wtkit.config import check_device, check_value
 from wtkit.errors import ConfigError
+from wtkit.eval.figures import check_examples, save_error_figures
 from wtkit.eval.inputs import GroundTruth, Predictions, load_ground_truth
 from wtkit.eval.metrics import EvalResult, evaluate
 from wtkit.fsio import atomic_write_json
@@ -57,10 +59,23 @@ class MapEvalConfig:
     """Write PR / F1 curves, confusion matrix and example images into this folder."""
     save_predictions: Path | None = None
     """Write the scored predictions as COCO-results JSON here."""
+    error_figures: Path | None = None
+    """Write ``false_positives.png``, ``misses.png`` and (with ``examples``) ``examples.png``, small
+    palette PNGs of the detector's mistakes (:mod:`wtkit.eval.figures`), into this folder."""
+    examples: tuple[str, ...] = ()
+    """Image ids (file stems) drawn in ``error_figures``'s ``examples.png``, in this order."""
 
     def __post_init__(self) -> None:
         if (self.weights is None) == (self.predictions is None):
             raise ConfigError("give exactly one of --weights (run a detector) and --predictions (score a file)")
+        if self.examples and self.error_figures is None:
+            raise ConfigError("--example: needs --error-figures (the folder examples.png is written to)")
+        same = self.plots is not None and self.error_figures is not None
+        if same and self.examples and Path(self.plots).resolve() == Path(self.error_figures).resolve():
+            raise ConfigError(
+                f"--error-figures: {self.error_figures} is also --plots, and both write examples.png "
+                "(expected another folder)"
+            )
         if self.split not in ("train", "val", "test"):
             raise ConfigError(f"split: expected one of 'train', 'val', 'test', got {self.split!r}")
         check_value("imgsz", self.imgsz, 32, 8192)
@@ -86,6 +101,23 @@ class MapEvalReport:
     written: tuple[Path, ...]
     seconds: float
     device: str | None
+
+
+def report_path(path: str | os.PathLike) -> str:
+    """A file path as a report records it: as given when relative, relative to the current folder
+    when it lies under it, else absolute. A hub name or URL (``weights``) stays as given.
+
+    So reports written in a checkout and committed name no machine path.
+    """
+    given = os.fspath(path)
+    p = Path(given)
+    if not p.is_absolute():
+        return given
+    here = Path.cwd().resolve()
+    for candidate in (p, p.resolve()):
+        if candidate.is_relative_to(here):
+            return candidate.relative_to(here).as_posix()
+    return given
 
 
 def predict_split(
@@ -127,8 +159,9 @@ def run_map_eval(cfg: MapEvalConfig, progress: StageProgress | None = None) -> M
     """
     t0 = time.perf_counter()
     stage = (lambda done, total: progress("labels", done, total)) if progress else None
-    need_images = cfg.weights is not None or cfg.plots is not None
+    need_images = cfg.weights is not None or cfg.plots is not None or cfg.error_figures is not None
     gt, spec = load_ground_truth(cfg.data, cfg.split, progress=stage, need_images=need_images)
+    check_examples(gt, cfg.examples)  # before the inference
     device = None
     if cfg.predictions is not None:
         preds = Predictions.from_coco_json(cfg.predictions, gt, spec.nc, strict=cfg.strict)
@@ -163,10 +196,10 @@ def run_map_eval(cfg: MapEvalConfig, progress: StageProgress | None = None) -> M
     if cfg.json_out is not None:
         report = result.to_json()
         report["run"] = {
-            "data": str(spec.yaml_path),
+            "data": report_path(cfg.data),
             "split": cfg.split,
-            "weights": cfg.weights,
-            "predictions": str(cfg.predictions) if cfg.predictions is not None else None,
+            "weights": report_path(cfg.weights) if cfg.weights is not None else None,
+            "predictions": report_path(cfg.predictions) if cfg.predictions is not None else None,
             "imgsz": cfg.imgsz,
             "conf": cfg.conf,
             "iou": cfg.iou,
@@ -179,4 +212,6 @@ def run_map_eval(cfg: MapEvalConfig, progress: StageProgress | None = None) -> M
         from wtkit.viz.eval_plots import save_eval_plots
 
         written.extend(save_eval_plots(cfg.plots, gt, preds, result))
+    if cfg.error_figures is not None:
+        written.extend(save_error_figures(cfg.error_figures, gt, preds, spec.names, cfg.examples))
     return MapEvalReport(result=result, written=tuple(written), seconds=seconds, device=device)

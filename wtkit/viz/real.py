@@ -2,8 +2,9 @@
 (a false positive, a miss) highlighted in their image.
 
 Draws what it is given (images, boxes as ``(class, x1, y1, x2, y2)`` pixels of the original
-image, predictions with a score); choosing which boxes to show is the caller's business. Sheets
-are written as palette PNGs (128 colours by default), a few tens of KB per photograph at 320 px.
+image, predictions with a score); choosing which boxes to show is the caller's business
+(``wtkit eval --error-figures`` chooses with :mod:`wtkit.eval.errors`). Sheets are written as
+palette PNGs (128 colours by default), a few tens of KB per photograph at 320 px.
 """
 
 from __future__ import annotations
@@ -94,6 +95,28 @@ def sheet(tiles: Sequence[np.ndarray], cols: int) -> np.ndarray:
         canvas[: t.shape[0], : t.shape[1]] = t
         padded.append(canvas)
     return mosaic(padded, cols=cols)
+
+
+def comparison_sheet(
+    items: Sequence[tuple[np.ndarray, Sequence[LabelledBox], Sequence[ScoredBox], str]],
+    names: Sequence[str],
+    width: int = 320,
+    conf: float = 0.25,
+) -> np.ndarray:
+    """One :func:`comparison_tile` per ``(image_bgr, ground truth, predictions, title)``, in one column."""
+    tiles = [comparison_tile(img, gt, preds, names, width, conf, title) for img, gt, preds, title in items]
+    return sheet(tiles, cols=1)
+
+
+def highlight_sheet(
+    items: Sequence[tuple[np.ndarray, Sequence[float], Sequence[LabelledBox], str]],
+    names: Sequence[str],
+    width: int = 320,
+    cols: int = 2,
+) -> np.ndarray:
+    """One :func:`highlight_tile` per ``(image_bgr, box, context boxes, text)``, ``cols`` per row."""
+    tiles = [highlight_tile(img, box, context, names, width, text) for img, box, context, text in items]
+    return sheet(tiles, cols=cols)
 
 
 def write_small_png(path: str | Path, image_bgr: np.ndarray, colors: int = 128) -> Path:
