@@ -73,9 +73,9 @@ def phase(
 
     note = None
     if perception == "yolo" and weights is None:
-        from wtkit.detect import YOLOv5, save_checkpoint
-
         import tempfile
+
+        from wtkit.detect import YOLOv5, save_checkpoint
 
         weights = str(Path(tempfile.gettempdir()) / "bench_env_yolov5s_random.pt")
         save_checkpoint(
