@@ -10,6 +10,8 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import onnx  # the onnx extra is part of the dev install: a missing package fails here, it is never skipped
+import onnxruntime as ort
 import pytest
 import torch
 from typer.testing import CliRunner
@@ -20,12 +22,7 @@ from wtkit.detect.export import export_detector_onnx
 from wtkit.detect.model import YOLOv5
 from wtkit.errors import ConfigError, WeightsError
 
-onnx = pytest.importorskip("onnx", reason="the onnx extra is part of the dev install")
-ort = pytest.importorskip("onnxruntime", reason="the onnx extra is part of the dev install")
-
 NAMES = ["rotor", "blade"]
-
-
 HEAD_SCALE = {"n": 0.02, "s": 0.005}  # spreads the random models' confidences over (0, 1): few ties at 1.0
 
 

@@ -52,9 +52,9 @@ class ExportResult:
         output_shape: Output dims of the first output.
         metadata: The ``metadata_props`` written.
         max_abs_diff: Largest |onnxruntime - PyTorch| over the raw outputs on the check input(s).
-        diffs: The same per part of the output (detector: ``boxes_px`` in input pixels, ``boxes_rel``
-            relative to each value or to the input size, whichever is larger, ``scores`` for objectness and class probabilities;
-            policy: ``q_values``).
+        diffs: The same per part of the output. Detector: ``boxes_px`` in input pixels,
+            ``boxes_rel`` relative to each value or to the input size (whichever is larger),
+            ``scores`` for objectness and class probabilities. Policy: ``q_values``.
         seconds: Wall time of the export and the check.
         bytes: File size.
     """

@@ -188,6 +188,9 @@ class OnnxYOLOv5(nn.Module):
             opts = self._ort.SessionOptions()
             opts.intra_op_num_threads = threads
             opts.inter_op_num_threads = 1
+            # Worker threads sleep after a run instead of spinning, so they leave the cores to the
+            # work that comes between two forward passes (PyTorch, the simulator's renderer).
+            opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
             opts.log_severity_level = 3  # errors only: no provider chatter on stderr
             try:
                 session = self._ort.InferenceSession(str(self.path), sess_options=opts,
