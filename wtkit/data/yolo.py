@@ -21,7 +21,7 @@ import functools
 import math
 import os
 import struct
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -405,10 +405,14 @@ def _header_size(fh, head: bytes) -> tuple[int, int] | None:
 _SOF_MARKERS = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
 
 
-def _jpeg_size(fh) -> tuple[int, int] | None:
-    """Scan JPEG segments for the frame header; swap w/h for EXIF orientations 5-8."""
+def _jpeg_markers(fh) -> Iterator[int]:
+    """The JPEG's segment markers from the start of the file, standalone markers skipped.
+
+    After each yielded marker the file is positioned at its two length bytes (at whatever follows an
+    end-of-image ``0xD9``); the caller reads or skips the segment before asking for the next marker.
+    Ends at the end of the file.
+    """
     fh.seek(2)
-    orientation = 1
     while True:
         byte = fh.read(1)
         while byte and byte != b"\xff":
@@ -416,10 +420,17 @@ def _jpeg_size(fh) -> tuple[int, int] | None:
         while byte == b"\xff":
             byte = fh.read(1)
         if not byte:
-            return None
+            return
         marker = byte[0]
         if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
             continue
+        yield marker
+
+
+def _jpeg_size(fh) -> tuple[int, int] | None:
+    """Scan JPEG segments for the frame header; swap w/h for EXIF orientations 5-8."""
+    orientation = 1
+    for marker in _jpeg_markers(fh):
         if marker == 0xD9:
             return None
         seg_len = struct.unpack(">H", fh.read(2))[0]
@@ -429,6 +440,7 @@ def _jpeg_size(fh) -> tuple[int, int] | None:
         data = fh.read(seg_len - 2)
         if marker == 0xE1 and data[:6] == b"Exif\x00\x00":
             orientation = _exif_orientation(data[6:])
+    return None
 
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -481,18 +493,7 @@ def _has_after(fh, start: int, size: int, marker: bytes) -> bool:
 
 def _jpeg_complete(fh, size: int) -> bool:
     """Whether a JPEG's end-of-image marker follows the start of its first scan (its image data)."""
-    fh.seek(2)
-    while True:
-        byte = fh.read(1)
-        while byte and byte != b"\xff":
-            byte = fh.read(1)
-        while byte == b"\xff":
-            byte = fh.read(1)
-        if not byte:
-            return False
-        marker = byte[0]
-        if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
-            continue
+    for marker in _jpeg_markers(fh):
         if marker == 0xD9:  # an end marker before any image data
             return False
         raw = fh.read(2)
@@ -502,6 +503,7 @@ def _jpeg_complete(fh, size: int) -> bool:
         if marker == 0xDA:  # start of scan: entropy-coded data follows its header
             return _has_after(fh, fh.tell() + seg_len - 2, size, b"\xff\xd9")
         fh.seek(seg_len - 2, os.SEEK_CUR)
+    return False
 
 
 def _exif_orientation(tiff: bytes) -> int:
