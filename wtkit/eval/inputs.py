@@ -45,6 +45,17 @@ def gc_paused() -> Iterator[None]:
             gc.enable()
 
 
+def _read_json(path: Path, what: str) -> object:
+    """The parsed JSON of ``path``; a missing or unreadable file is a one-line DataError naming ``what``."""
+    try:
+        with open(path, "rb") as fh, gc_paused():
+            return json.load(fh)
+    except FileNotFoundError:
+        raise DataError(f"{path}: {what} not found") from None
+    except (OSError, ValueError) as exc:
+        raise DataError(f"{path}: not a valid JSON file ({exc})") from None
+
+
 def _offsets(counts: list[int] | np.ndarray) -> np.ndarray:
     return np.concatenate(([0], np.cumsum(np.asarray(counts, np.int64)))).astype(np.int64)
 
@@ -255,13 +266,7 @@ def ground_truth_from_coco(path: str | os.PathLike, need_images: bool = False) -
             an image not found (with ``need_images``).
     """
     path = Path(path)
-    try:
-        with open(path, "rb") as fh, gc_paused():
-            data = json.load(fh)
-    except FileNotFoundError:
-        raise DataError(f"{path}: COCO file not found") from None
-    except (OSError, ValueError) as exc:
-        raise DataError(f"{path}: not a valid JSON file ({exc})") from None
+    data = _read_json(path, "COCO file")
     if not isinstance(data, Mapping) or not all(isinstance(data.get(k), list) for k in ("images", "categories")):
         raise DataError(f"{path}: not a COCO instances file (expected 'images' and 'categories' lists)")
     try:
@@ -444,13 +449,7 @@ class Predictions:
                 ``strict``) an image that is not in the split.
         """
         path = Path(path)
-        try:
-            with open(path, "rb") as fh, gc_paused():
-                data = json.load(fh)
-        except FileNotFoundError:
-            raise DataError(f"{path}: predictions file not found") from None
-        except (OSError, ValueError) as exc:
-            raise DataError(f"{path}: not a valid JSON file ({exc})") from None
+        data = _read_json(path, "predictions file")
         return cls.from_coco_results(data, gt, nc, strict=strict, source=str(path))
 
     @classmethod
