@@ -21,7 +21,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 # The whole pipeline on a small built-in default: data -> detect -> fine-tune -> mAP -> DQN -> policy tables
-# (oracle perception, then the detector in the loop).
+# (a short DQN run with the shipped detector in the loop, yolo perception, then the oracle ablation).
 demo: $(STAMP)
 	$(WTKIT) gen-data --out $(DEMO)/data --num-images 48 --seed 0 --workers 2 --resolution 320x240 --overwrite
 	$(WTKIT) detect $(DEMO)/data/images/val --weights $(DEMO_WEIGHTS) --imgsz 320 --out $(DEMO)/detect --save-txt --save-json
@@ -29,18 +29,18 @@ demo: $(STAMP)
 		--workers 0 --project $(DEMO) --name detector --exist-ok
 	$(WTKIT) eval --map --data $(DEMO)/data/data.yaml --split val --weights $(DEMO)/detector/weights/best.pt --imgsz 320 \
 		--batch 8 --json-out $(DEMO)/eval/metrics.json --plots $(DEMO)/eval/plots --save-predictions $(DEMO)/eval/predictions.json
-	$(WTKIT) train-policy --steps 1500 --perception oracle --project $(DEMO) --name policy --seed 0
-	$(WTKIT) eval --policy $(DEMO)/policy/model.zip --episodes 10 --json-out $(DEMO)/policy/eval.json --plots $(DEMO)/policy/eval
-	$(WTKIT) eval --policy $(DEMO)/policy/model.zip --perception yolo --weights $(DEMO_WEIGHTS) --episodes 5 \
-		--json-out $(DEMO)/policy/eval_yolo.json
+	$(WTKIT) train-policy --steps 600 --weights $(DEMO_WEIGHTS) --project $(DEMO) --name policy --seed 0
+	$(WTKIT) eval --policy $(DEMO)/policy/model.zip --episodes 5 --json-out $(DEMO)/policy/eval.json --plots $(DEMO)/policy/eval
+	$(WTKIT) eval --policy $(DEMO)/policy/model.zip --perception oracle --episodes 10 \
+		--json-out $(DEMO)/policy/eval_oracle.json
 	@echo ""
 	@echo "demo results in $(DEMO)/:"
 	@echo "  data/preview.jpg        labelled synthetic images (dataset: data/data.yaml)"
 	@echo "  detect/                 shipped detector's boxes on the val images"
 	@echo "  detector/               2-epoch fine-tune (weights, results.csv, plots)"
 	@echo "  eval/                   mAP report (metrics.json) and plots"
-	@echo "  policy/                 DQN run (model.zip, plots), its evaluation table (eval.json) and the same"
-	@echo "                          policy flown with the shipped detector in the loop (eval_yolo.json)"
+	@echo "  policy/                 600-step DQN run with the shipped detector in the loop (model.zip, plots),"
+	@echo "                          its evaluation table (eval.json) and the oracle ablation (eval_oracle.json)"
 
 test: $(STAMP)
 	$(PY) -m pytest -q tests

@@ -154,9 +154,10 @@ def test_hover_episode_truncates_at_the_cap_with_reward_terms():
     assert abs(info["distance_m"] - d0) < 1.0  # position hold
 
 
-def test_bad_arguments_raise_config_errors():
+def test_bad_arguments_raise_config_errors(tmp_path, monkeypatch):
     with pytest.raises(ConfigError, match="perception"):
         gymnasium.make(ENV_ID, perception="lidar")
+    monkeypatch.chdir(tmp_path)  # yolo without weights: the shipped detector, which is not here
     with pytest.raises(ConfigError, match="weights"):
         gymnasium.make(ENV_ID, perception="yolo")
     with pytest.raises(ConfigError, match="depth_width"):
@@ -209,9 +210,9 @@ def _with_missed_frames(env, missed_steps):
     perceive = inner._perceive
     calls = {"n": 0}  # patched after the reset: call 1 is the first step
 
-    def flaky():
+    def flaky(*args):
         calls["n"] += 1
-        p = perceive()
+        p = perceive(*args)
         if calls["n"] in missed_steps:
             return dataclasses.replace(p, detected=False, confidence=0.0, box=None, closest_m=None, edge=None)
         return p
@@ -264,7 +265,7 @@ class _TargetAndDistractor:
 
         inner = self.env.unwrapped
         w, h = inner.cfg.width, inner.cfg.height
-        _, mask = inner._oracle_view(inner._camera(w, h))
+        _, mask, _, _ = inner._oracle_view(inner._camera(w, h))
         target = mask_box(mask)
         rows, conf = [], []
         if target is not None:
@@ -297,7 +298,7 @@ def test_yolo_perception_tracks_the_episode_turbine_not_the_most_confident_box(t
     checked = 0
     for action in (2, 2, 4, 3, 6):  # yaw right twice, up, yaw left, hover: the box moves in the image
         obs, r, terminated, truncated, info = env.step(action)
-        _, mask = inner._oracle_view(inner._camera(inner.cfg.width, inner.cfg.height))
+        _, mask, _, _ = inner._oracle_view(inner._camera(inner.cfg.width, inner.cfg.height))
         target = mask_box(mask)
         if target is None or terminated or truncated:
             break

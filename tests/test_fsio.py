@@ -143,5 +143,5 @@ def test_train_policy_removes_stale_temps_of_its_run_folder(tmp_path, monkeypatc
     fsio_remove = fsio.remove_stale_temps
     monkeypatch.setattr(fsio, "remove_stale_temps", spy)
     with pytest.raises(Stop):
-        train_policy(TrainConfig(steps=10, project=str(tmp_path / "runs"), name="p"))
+        train_policy(TrainConfig(steps=10, perception="oracle", project=str(tmp_path / "runs"), name="p"))
     assert cleaned == [[stale]] and not stale.exists()

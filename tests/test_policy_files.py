@@ -117,7 +117,7 @@ def test_env_spaces_are_the_environments():
     from wtkit.rl.env import TurbineInspectionEnv
     from wtkit.rl.policy_io import env_spaces
 
-    env = TurbineInspectionEnv(config=SMALL)
+    env = TurbineInspectionEnv(perception="oracle", config=SMALL)
     try:
         assert env_spaces() == (env.observation_space, env.action_space)
     finally:
@@ -193,8 +193,8 @@ def checkpointed(tmp_path_factory):
     """An 8-step train-policy run: one checkpoint (at the end) with its replay buffer."""
     root = tmp_path_factory.mktemp("ckpt")
     (root / "env.yaml").write_text(yaml.safe_dump(SMALL))
-    args = ["train-policy", "--steps", "8", "--config", str(root / "env.yaml"), "--project", str(root / "runs"),
-            "--name", "r", "--no-plots"]
+    args = ["train-policy", "--steps", "8", "--perception", "oracle", "--config", str(root / "env.yaml"),
+            "--project", str(root / "runs"), "--name", "r", "--no-plots"]
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 0, r.output
     return root / "runs"

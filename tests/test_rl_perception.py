@@ -197,3 +197,99 @@ def test_observation_encoding_values_and_bounds():
     o = encode_observation(lost, far, (0.0, 0.0, 0.0), 0.0, 30, _scales())
     assert np.all(o >= -1.0) and np.all(o <= 1.0)
     assert o[0] == 0.0 and o[10] == 1.0 and o[11] == 0.0
+
+
+# --- the leading edge on blade pixels ------------------------------------------------------------
+
+
+def _blade_and_tower_frame(w=320, h=240):
+    """A horizontal blade pointing right from a hub at (60, 100), 30 px wide and 120 px long, at 25 m;
+    a tower below the hub at 27 m (inside the near layer) whose straight outline (140 px) is longer."""
+    depth = np.full((h, w), np.inf, dtype=np.float32)
+    depth[100:240, 45:75] = 27.0  # tower: x 45..74, from the hub down to the image bottom
+    depth[85:115, 60:180] = 25.0  # blade: y 85..114 (upper outline y=85, lower y=114)
+    blade = np.full((h, w), -1, np.int8)
+    blade[85:115, 60:180] = 0
+    return upsample_depth(depth, w, h, FAR), blade, (60.0, 100.0)
+
+
+def test_the_tower_as_longest_near_line_cannot_supply_the_edge():
+    from wtkit.rl.perception import blade_regions_from_mask
+
+    depth, blade, hub = _blade_and_tower_frame()
+    cfg = EdgeConfig()
+    # the earlier search (any near-layer silhouette) takes the tower's outline ...
+    x1, y1, x2, y2 = detect_leading_edge(depth, 25.0, cfg, FAR)
+    assert abs(x2 - x1) <= 3 and abs(y2 - y1) > 100
+    # ... the blade-pixel search gives the blade's leading edge: the rotor turns clockwise seen from
+    # the front, a blade pointing right moves down, its lower outline leads
+    regions = blade_regions_from_mask(blade, 320, 240, cfg.region_pad_px)
+    x1, y1, x2, y2 = detect_leading_edge(depth, 25.0, cfg, FAR, regions, hub)
+    assert abs(y1 - 114) <= 2 and abs(y2 - 114) <= 2 and x2 - x1 > 80
+
+
+def test_leading_and_trailing_edges_follow_the_sense_of_rotation():
+    from wtkit.rl.perception import blade_regions_from_mask, edge_kind
+
+    depth, blade, _ = _blade_and_tower_frame()
+    cfg = EdgeConfig()
+    regions = blade_regions_from_mask(blade, 320, 240, cfg.region_pad_px)
+    # seen with the hub at the right end the same band is a blade pointing left, which moves up:
+    # its upper outline leads
+    x1, y1, x2, y2 = detect_leading_edge(depth, 25.0, cfg, FAR, regions, (180.0, 100.0))
+    assert abs(y1 - 85) <= 2 and abs(y2 - 85) <= 2
+    # the classification itself: material below a rightward blade's lower outline is behind it
+    lower = (60.0, 114.0, 180.0, 114.0)  # direction +x, left normal (-dy, dx) = (0, +1): downwards
+    assert edge_kind(lower, +1, (60.0, 100.0)) == "trailing"  # material below: the blade is below it
+    assert edge_kind(lower, -1, (60.0, 100.0)) == "leading"
+    assert edge_kind(lower, -1, (180.0, 100.0)) == "trailing"
+    assert edge_kind((100.0, 40.0, 100.0, 160.0), -1, (60.0, 100.0), radial_tol_deg=30.0) == "other"  # across the span
+    # no trailing edge passes: with leading_only off either outline may be returned
+    free = detect_leading_edge(depth, 25.0, EdgeConfig(leading_only=False), FAR, regions, (60.0, 100.0))
+    assert free is not None and min(abs(free[1] - 85), abs(free[1] - 114)) <= 2
+
+
+def test_occluding_edges_mark_depth_steps_not_smooth_surfaces():
+    from wtkit.rl.perception import occluding_edges
+
+    d = np.full((60, 80), 100.0, np.float32)
+    d[:, 30:50] = 20.0 + 0.5 * np.abs(np.arange(30, 50) - 40)  # a round tower: smooth depth across it
+    e = occluding_edges(d, 2.0, 0.05) > 0
+    cols = np.flatnonzero(e.any(axis=0))
+    assert set(cols) == {30, 49}  # only its two outlines, on the near side
+    assert not e[:, 31:49].any()
+
+
+def test_blade_boxes_of_the_tracked_rotor_minus_towers_and_the_hub_where_they_meet():
+    from wtkit.rl.perception import blade_regions_from_boxes, hub_from_blade_boxes, rotor_blades
+
+    rotor = (50.0, 20.0, 250.0, 220.0)
+    xyxy = np.array(
+        [
+            [150, 30, 240, 120],  # blade up-right of the hub (150, 120)
+            [60, 120, 150, 200],  # blade down-left
+            [260, 30, 310, 90],  # a blade of another turbine, outside the rotor box
+            [140, 120, 160, 239],  # tower
+            [150, 30, 240, 120],  # the first blade again, too weak
+        ],
+        np.float64,
+    )
+    conf = np.array([0.8, 0.6, 0.9, 0.7, 0.05])
+    cls = np.array([1, 1, 1, 2, 1])
+    mine = rotor_blades(rotor, xyxy, conf, cls, blade_class=1, min_conf=0.1, min_overlap=0.7)
+    assert list(mine) == [0, 1]
+    assert hub_from_blade_boxes(xyxy[mine], rotor) == (150.0, 120.0)
+    assert hub_from_blade_boxes(xyxy[mine][:1], rotor) == (150.0, 120.0)  # one blade: the rotor box centre
+    regions = blade_regions_from_boxes(xyxy[mine], xyxy[3:4], 320, 240, pad_px=2)
+    assert len(regions) == 2 and regions[0][50, 200] and regions[1][150, 100]
+    assert not regions[1][150, 145]  # the tower box is cut out of the blade box
+    assert not regions[0][100, 280]
+
+
+def test_a_feathered_blade_s_leading_edge_is_its_centre_line():
+    from wtkit.rl.perception import blade_regions_from_mask
+
+    depth, blade, hub = _blade_and_tower_frame()
+    regions = blade_regions_from_mask(blade, 320, 240, 0)
+    x1, y1, x2, y2 = detect_leading_edge(depth, 25.0, EdgeConfig(), FAR, regions, hub, feathered=True)
+    assert abs(0.5 * (y1 + y2) - 100.0) <= 1.5 and x2 - x1 > 100

@@ -24,6 +24,7 @@ def run(tmp_path_factory):
     cfg_path.write_text(yaml.safe_dump(SMALL))
     cfg = TrainConfig(
         steps=500,
+        perception="oracle",
         env_config=str(cfg_path),
         project=str(root / "runs"),
         name="t",
@@ -331,10 +332,11 @@ def test_ensemble_refuses_a_constant_observation_run(run, tmp_path):
         load_ensemble([result.model_path, const / "model.zip"])
 
 
-def test_cli_errors_are_one_line(tmp_path):
-    r = CliRunner().invoke(app, ["train-policy", "--perception", "yolo", "--project", str(tmp_path)])
+def test_cli_errors_are_one_line(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # no shipped detector here
+    r = CliRunner().invoke(app, ["train-policy", "--perception", "yolo", "--project", str(tmp_path / "runs")])
     assert r.exit_code == 2
-    assert "weights" in r.output
+    assert "weights" in r.output and len(r.output.strip().splitlines()) == 1
 
 
 def _snapshot(folder):
@@ -364,7 +366,7 @@ def test_refused_options_leave_an_existing_run_untouched(run, tmp_path, resume, 
     bad_yaml.write_text("width: [1, 2\n")
     cases = {
         "weights": ["--perception", "yolo", "--weights", str(bad)],
-        "oracle with weights": ["--weights", str(bad)],
+        "oracle with weights": ["--perception", "oracle", "--weights", str(bad)],
         "not a rotor detector": ["--perception", "yolo", "--weights", str(not_a_turbine_detector)],
         "device": ["--device", "cuda:99"],
         "config": ["--config", str(bad_yaml)],
@@ -378,7 +380,7 @@ def test_refused_options_leave_an_existing_run_untouched(run, tmp_path, resume, 
         assert _snapshot(project / "t") == before, case
     r = CliRunner().invoke(app, ["train-policy", "--name", "t", "--project", str(project), "--perception", "yolo",
                                  "--weights", str(not_a_turbine_detector)])
-    assert "class 0 is 'person', expected 'rotor'" in r.output
+    assert "classes ['person', 'car'] have no rotor and no blade" in r.output
 
 
 def test_unreadable_checkpoint_is_refused_untouched(run, tmp_path):

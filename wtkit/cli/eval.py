@@ -31,7 +31,13 @@ def eval_command(
     ] = None,
     split: Annotated[str, typer.Option("--split", help="Split to score: train, val or test.")] = "val",
     weights: Annotated[
-        str | None, typer.Option("--weights", "-w", help="Detector checkpoint, hub name or URL to run on the split.")
+        str | None,
+        typer.Option(
+            "--weights",
+            "-w",
+            help="Detector checkpoint, hub name or URL to run on the split (--map), or the detector in the loop of "
+            "yolo perception (--policy; default: the run's, else the shipped weights/wtkit-yolov5s-turbine.pt).",
+        ),
     ] = None,
     predictions: Annotated[
         Path | None,
@@ -78,7 +84,12 @@ def eval_command(
     ] = None,
     episodes: Annotated[int, typer.Option("--episodes", help="Held-out episodes per policy (--policy).")] = 100,
     perception: Annotated[
-        str | None, typer.Option("--perception", help="oracle or yolo (--policy; default: the run's).")
+        str | None,
+        typer.Option(
+            "--perception",
+            help="yolo (the detector in the loop) or oracle (the ablation that reads the rotor box from the "
+            "segmentation mask) (--policy; default: the run's).",
+        ),
     ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Held-out episode stream (--policy).")] = 0,
     constant_policy: Annotated[
@@ -105,6 +116,26 @@ def eval_command(
             help="Also fly the greedy policy on the mean Q-values of --policy and every --compare-policy (--policy).",
         ),
     ] = False,
+    video: Annotated[
+        Path | None,
+        typer.Option(
+            "--video",
+            help="Folder for videos of the first --video-episodes episodes of the DQN: camera with the rotor box "
+            "and leading edge beside a top view of the path (--policy).",
+        ),
+    ] = None,
+    video_episodes: Annotated[
+        int, typer.Option("--video-episodes", help="Episodes filmed with --video (from the first).")
+    ] = 3,
+    video_format: Annotated[str, typer.Option("--video-format", help="mp4 or gif (--video).")] = "mp4",
+    n_envs: Annotated[
+        int,
+        typer.Option(
+            "--n-envs",
+            help="Environments flying the episodes at once (--policy; worker processes that batch the detector); "
+            "0: 8 with yolo perception, 1 with oracle; the episodes and results are the same.",
+        ),
+    ] = 0,
 ) -> None:
     """Evaluate detections on a labelled dataset split ([bold]--map[/]) or a DQN policy ([bold]--policy[/])."""
     from wtkit.fsio import check_writable
@@ -114,6 +145,7 @@ def eval_command(
         ("--plots", plots, True),
         ("--save-predictions", save_predictions, False),
         ("--error-figures", error_figures, True),
+        ("--video", video, True),
     ):
         if path is not None:  # refused now, not after the inference or the episodes
             check_writable(path, is_dir=is_dir, field=option)
@@ -132,6 +164,10 @@ def eval_command(
             device,
             compare_policy or [],
             ensemble,
+            video=video,
+            video_episodes=video_episodes,
+            video_format=video_format,
+            n_envs=n_envs,
         )
         return
     # One command, one mode flag per kind of evaluation; a policy mode adds its own option and branch.

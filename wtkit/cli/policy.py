@@ -25,13 +25,29 @@ def train_policy(
         int, typer.Option(help="Environment steps to train for (with --resume: the run's, or a new total).")
     ] = 15_000,
     perception: Annotated[
-        PerceptionMode, typer.Option(help="oracle: rotor box from the segmentation mask; yolo: from the detector.")
-    ] = PerceptionMode.oracle,
+        PerceptionMode,
+        typer.Option(
+            help="yolo: the rotor and blade boxes from the detector (--weights) on the camera image; oracle: the "
+            "ablation that reads the rotor box from the segmentation mask (no detector)."
+        ),
+    ] = PerceptionMode.yolo,
     weights: Annotated[
         Path | None,
-        typer.Option(exists=True, dir_okay=False, help="Detector checkpoint (needed for --perception yolo)."),
+        typer.Option(
+            exists=True,
+            dir_okay=False,
+            help="Detector checkpoint for --perception yolo, with rotor and blade classes (default: the shipped "
+            "weights/wtkit-yolov5s-turbine.pt, from the current folder).",
+        ),
     ] = None,
-    n_envs: Annotated[int, typer.Option("--n-envs", help="Parallel environments (subprocesses when > 1).")] = 1,
+    n_envs: Annotated[
+        int,
+        typer.Option(
+            "--n-envs",
+            help="Training environments; 0: 8 with yolo perception, 1 with oracle. More than one run in one "
+            "worker process per CPU core, each batching its environments' detector; at most 4 per core.",
+        ),
+    ] = 0,
     seed: Annotated[int, typer.Option(help="Seed of the DQN and of the training episode streams (< 100000).")] = 0,
     config: Annotated[
         Path | None, typer.Option("--config", exists=True, dir_okay=False, help="Environment config YAML (EnvConfig).")
@@ -56,7 +72,8 @@ def train_policy(
             "--init-from",
             exists=True,
             dir_okay=False,
-            help="Start from the Q-network of this model.zip (e.g. an oracle policy, fine-tuned with yolo).",
+            help="Start from the Q-network of this model.zip (the same observation, actions and network; e.g. an "
+            "oracle-perception policy, trained further with yolo).",
         ),
     ] = None,
     initial_eps: Annotated[
@@ -136,6 +153,10 @@ def eval_policy_command(
     device: str,
     compare_policies: list[Path] | tuple[Path, ...] = (),
     ensemble: bool = False,
+    video: Path | None = None,
+    video_episodes: int = 3,
+    video_format: str = "mp4",
+    n_envs: int = 0,
 ) -> None:
     """The ``wtkit eval --policy`` mode: DQN vs other DQNs, the constant-observation DQN, scripted and random."""
     from wtkit.fsio import atomic_write_json
@@ -153,6 +174,10 @@ def eval_policy_command(
         compare_policies=tuple(str(q) for q in compare_policies),
         ensemble=ensemble,
         device="cpu" if device == "auto" else _resolved_device(device),
+        video_dir=str(video) if video is not None else None,
+        video_episodes=video_episodes,
+        video_format=video_format,
+        n_envs=n_envs,
     )
     columns = (TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     with Progress(*columns, console=console, transient=True) as bar:
@@ -182,7 +207,8 @@ def eval_policy_command(
     console.print(table)
     if json_out is not None:
         atomic_write_json(
-            json_out, {k: v for k, v in result.items() if k != "episodes"} | {"episodes": result["episodes"]}
+            json_out,
+            {k: v for k, v in result.items() if k not in ("episodes", "videos")} | {"episodes": result["episodes"]},
         )
         console.print(f"wrote {json_out}", highlight=False)
     if plots is not None:
@@ -190,3 +216,5 @@ def eval_policy_command(
 
         for path in plot_evaluation(result, plots):
             console.print(f"wrote {path}", highlight=False)
+    for path in result.get("videos", ()):
+        console.print(f"wrote {path}", highlight=False)

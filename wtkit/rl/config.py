@@ -134,10 +134,38 @@ class EdgeConfig:
     """Maximum gap inside a line as a fraction of the image width."""
     side_probe_px: int = 4
     """Distance either side of a line at which the depth layers are compared."""
+    blade_only: bool = True
+    """Seek the edge on blade pixels only (oracle: the blades' segmentation mask; yolo: the detector's
+    blade boxes inside the tracked rotor's box, minus tower boxes). False: anywhere in the near layer."""
+    leading_only: bool = True
+    """Keep only leading edges (the blade side that moves first; the rotor turns clockwise seen from
+    upwind). False: leading and trailing edges alike."""
+    radial_tol_deg: float = 30.0
+    """With ``leading_only``: a line more than this angle off the direction from the hub is not a
+    blade edge (hub, nacelle, blade tip outlines); 0 switches the test off."""
+    jump_m: float = 2.0
+    """Blade outlines are depth steps of more than max(jump_m, jump_frac x depth) between neighbours."""
+    jump_frac: float = 0.05
+    feathered_pitch_deg: float = 45.0
+    """Blades pitched beyond this (a parked rotor, known to the inspection crew as the sense of rotation
+    is) face their leading edge to an upwind camera: the edge is then each blade's centre line.
+    Above 90: never."""
+    region_pad_px: int = 3
+    """Blade pixels are grown by this much (a blurred silhouette's edge lies just outside the mask)."""
+    blade_conf: float = 0.1
+    """yolo: confidence a blade box needs to supply blade pixels."""
+    exclude_towers: bool = True
+    """yolo: remove the detector's tower boxes from the blade pixels."""
+    blade_overlap: float = 0.7
+    """yolo: share of a blade box's area inside the tracked rotor's box for it to belong to that rotor."""
 
     def __post_init__(self) -> None:
         if self.blur_ksize < 1 or self.blur_ksize % 2 == 0:
             raise ConfigError(f"edge.blur_ksize: expected an odd integer >= 1, got {self.blur_ksize}")
+        check_value("edge.radial_tol_deg", self.radial_tol_deg, 0.0, 90.0)
+        check_value("edge.region_pad_px", self.region_pad_px, 0, 64)
+        check_value("edge.blade_conf", self.blade_conf, 0.0, 1.0)
+        check_value("edge.blade_overlap", self.blade_overlap, 0.0, 1.0)
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 from pathlib import Path
 from typing import Any, Literal
 
@@ -20,9 +19,14 @@ from wtkit.rl.perception import (
     Percept,
     RotorTracker,
     best_rotor_detection,
+    blade_regions_from_boxes,
+    blade_regions_from_mask,
+    detect_frames,
     downsample_depth,
+    hub_from_blade_boxes,
     mask_box,
     perceive,
+    rotor_blades,
 )
 from wtkit.rl.reward import StepInputs, in_optimal_region, step_reward
 
@@ -49,6 +53,20 @@ TRANSLATE_ACTIONS: tuple[tuple[str, tuple[float, float, float]], ...] = (
     ("hover", (0.0, 0.0, 0.0)),
 )
 _DISTANCE_QUERY_M = 400.0
+
+
+def make_detector(weights: str | Path, cfg: EnvConfig) -> Any:
+    """The :class:`~wtkit.detect.Detector` of yolo perception with ``cfg``'s input size, confidence
+    (the tracker's lower one when ``track_target``), device and compile setting."""
+    from wtkit.detect import Detector
+
+    return Detector(
+        str(weights),
+        imgsz=cfg.detector_imgsz,
+        conf=cfg.track_conf if cfg.track_target else cfg.detector_conf,
+        device=cfg.detector_device,
+        compile=cfg.detector_compile,
+    )
 
 
 def action_names(actions: str) -> list[str]:
@@ -115,9 +133,12 @@ class TurbineInspectionEnv(gymnasium.Env):
     collision or loss of the target.
 
     ## Arguments
-    ``gymnasium.make("wtkit/TurbineInspection-v0", perception="oracle" | "yolo", weights=None,
-    config=None, render_mode=None)``: ``weights`` is a detector checkpoint (needed for yolo),
-    ``config`` an :class:`~wtkit.rl.config.EnvConfig`, a mapping or a YAML path. Seeds:
+    ``gymnasium.make("wtkit/TurbineInspection-v0", perception="yolo" | "oracle", weights=None,
+    config=None, render_mode=None)``: ``perception="yolo"`` (default) runs the detector in the
+    loop, ``weights`` its checkpoint (None: the shipped ``weights/wtkit-yolov5s-turbine.pt``, from
+    the current folder; its classes must include ``rotor`` and ``blade``); ``perception="oracle"``
+    is the ablation that reads the rotor's segmentation mask (no detector, ``weights`` unused).
+    ``config`` is an :class:`~wtkit.rl.config.EnvConfig`, a mapping or a YAML path. Seeds:
     ``reset(seed=s)`` starts the episode stream ``s``; episode k of stream s uses
     ``numpy.random.default_rng([s, k])`` for the scene, start pose and wind.
     """
@@ -126,7 +147,7 @@ class TurbineInspectionEnv(gymnasium.Env):
 
     def __init__(
         self,
-        perception: Literal["oracle", "yolo"] = "oracle",
+        perception: Literal["oracle", "yolo"] = "yolo",
         weights: str | Path | None = None,
         config: EnvConfig | dict[str, Any] | str | Path | None = None,
         render_mode: str | None = None,
@@ -143,17 +164,9 @@ class TurbineInspectionEnv(gymnasium.Env):
         self.observation_space = spaces.Box(-1.0, 1.0, (OBS_DIM,), dtype=np.float32)
         self._detector = detector
         if perception == "yolo" and detector is None:
-            if weights is None:
-                raise ConfigError("weights: perception='yolo' needs a detector checkpoint (weights=PATH)")
-            from wtkit.detect import Detector
+            from wtkit.rl.weights import detector_weights
 
-            self._detector = Detector(
-                str(weights),
-                imgsz=self.cfg.detector_imgsz,
-                conf=self.cfg.track_conf if self.cfg.track_target else self.cfg.detector_conf,
-                device=self.cfg.detector_device,
-                compile=self.cfg.detector_compile,
-            )
+            self._detector = make_detector(detector_weights(weights, "weights=PATH"), self.cfg)
         from wtkit.sim import Simulator, load_scene_config
 
         self._scene_cfg = load_scene_config(self.cfg.scene_config)
@@ -167,16 +180,31 @@ class TurbineInspectionEnv(gymnasium.Env):
             max_yaw_rate_rps=math.radians(d.max_yaw_rate_dps),
             max_steps=self.cfg.max_steps,
         )
+        self._classes = self._detector_classes() if perception == "yolo" else {}
         self._tracker: RotorTracker | None = None
         if perception == "yolo" and self.cfg.track_target:
             focal_px = 0.5 * self.cfg.height / math.tan(math.radians(self.cfg.fov_deg) / 2.0)
-            self._tracker = RotorTracker(self.cfg.detector_conf, self.cfg.track_conf, self.cfg.track_iou, focal_px)
+            self._tracker = RotorTracker(
+                self.cfg.detector_conf, self.cfg.track_conf, self.cfg.track_iou, focal_px, self._classes["rotor"]
+            )
+        self._pending: dict[str, Any] | None = None
         self._track_pose: tuple[float, float] | None = None
         self._seed_base: int | None = None
         self._episode = 0
         self._drone: Drone | None = None
         self._last_rgb: np.ndarray | None = None
         self._closed = False
+
+    def _detector_classes(self) -> dict[str, int]:
+        """Class indices of ``rotor``, ``blade`` (and ``tower`` when present) in the detector's output."""
+        names = [str(n) for n in (getattr(self._detector, "names", None) or ("rotor", "blade", "tower"))]
+        missing = [n for n in ("rotor", "blade") if n not in names]
+        if missing:
+            raise ConfigError(
+                f"weights: the detector's classes {names} lack {' and '.join(missing)!s} "
+                "(yolo perception needs a rotor and a blade class)"
+            )
+        return {n: names.index(n) for n in ("rotor", "blade", "tower") if n in names}
 
     # ----------------------------------------------------------------------------------------
     @property
@@ -234,8 +262,9 @@ class TurbineInspectionEnv(gymnasium.Env):
             far=self.cfg.far_m,
         )
 
-    def _oracle_view(self, cam: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Depth (planar metres, ground included, inf = sky) and the main rotor's visible mask.
+    def _oracle_view(self, cam: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Depth (planar metres, ground included, inf = sky) and the main rotor's visible masks:
+        the whole rotor (hub and blades), the blade index of each pixel (-1: none) and its hub.
 
         Only the bare pybullet render is needed (no sky, haze, effects or amodal labels).
         """
@@ -249,21 +278,44 @@ class TurbineInspectionEnv(gymnasium.Env):
         n, f = cam.near, cam.far
         zlin = (f * n / (f - (f - n) * zbuf)).astype(np.float32)
         np.copyto(depth, zlin, where=seg_raw >= 0)
-        return depth, np.isin(seg_raw, self._rotor_bodies)
+        blade_ids = np.full((h, w), -1, dtype=np.int8)
+        for k, body in enumerate(self._rotor_bodies[1:]):
+            blade_ids[seg_raw == body] = k
+        hub = seg_raw == self._rotor_bodies[0]
+        return depth, (blade_ids >= 0) | hub, blade_ids, hub
 
-    def _perceive(self) -> Percept:
+    def _capture(self) -> Any:
+        """The sensor data of the current pose: the oracle's depth and masks, or the RGB-D frame."""
         cfg = self.cfg
         if self.perception == "oracle":
-            depth, mask = self._oracle_view(self._camera(cfg.depth_width, cfg.depth_height))
-            box = mask_box(mask, cfg.width / cfg.depth_width, cfg.height / cfg.depth_height)
+            return self._oracle_view(self._camera(cfg.depth_width, cfg.depth_height))
+        return self._sim.render_view(self._camera(cfg.width, cfg.height), effects=cfg.rgb_effects)
+
+    def _perceive(self, captured: Any = None, detections: Any = None) -> Percept:
+        """Percept of the current pose from ``captured`` sensor data (None: capture it now) and, in
+        yolo mode, the detector's ``detections`` of its RGB image (None: run the detector now)."""
+        cfg = self.cfg
+        if captured is None:
+            captured = self._capture()
+        regions, hub_xy = None, None
+        if self.perception == "oracle":
+            depth, mask, blades, hub = captured
+            sx, sy = cfg.width / cfg.depth_width, cfg.height / cfg.depth_height
+            box = mask_box(mask, sx, sy)
             conf = 1.0 if box is not None else 0.0
+            if cfg.edge.blade_only:
+                regions = blade_regions_from_mask(blades, cfg.width, cfg.height, cfg.edge.region_pad_px)
+            if box is not None:
+                hub_box = mask_box(hub, sx, sy)
+                hub_box = hub_box if hub_box is not None else box
+                hub_xy = (0.5 * (hub_box[0] + hub_box[2]), 0.5 * (hub_box[1] + hub_box[3]))
             self._last_rgb = None
         else:
-            frame = self._sim.render_view(self._camera(cfg.width, cfg.height), effects=cfg.rgb_effects)
-            det = self._detect(frame.rgb)
+            frame = captured
+            det = self._detect(frame.rgb) if detections is None else detections
             xyxy, scores, cls = np.asarray(det.xyxy), np.asarray(det.conf), np.asarray(det.cls)
             if self._tracker is None:
-                best = best_rotor_detection(xyxy, scores, cls)
+                best = best_rotor_detection(xyxy, scores, cls, self._classes["rotor"])
             else:
                 kin = self.drone.kinematics()
                 yaw, z = float(kin.rpy[2]), float(kin.position[2])
@@ -274,30 +326,36 @@ class TurbineInspectionEnv(gymnasium.Env):
                 self._track_pose = (yaw, z)
                 best = self._tracker.update(xyxy, scores, cls, dyaw, climb)
             box, conf = best if best is not None else (None, 0.0)
+            if box is not None:
+                e = cfg.edge
+                mine = rotor_blades(box, xyxy, scores, cls, self._classes["blade"], e.blade_conf, e.blade_overlap)
+                hub_xy = hub_from_blade_boxes(xyxy[mine], box)
+                if e.blade_only:
+                    tower = self._classes.get("tower")
+                    towers = (
+                        xyxy[(cls.astype(int) == tower) & (scores >= e.blade_conf)]
+                        if tower is not None and e.exclude_towers
+                        else []
+                    )
+                    regions = blade_regions_from_boxes(
+                        xyxy[mine], np.asarray(towers), cfg.width, cfg.height, e.region_pad_px
+                    )
             depth = downsample_depth(frame.depth, cfg.depth_width, cfg.depth_height, cfg.far_m)
             self._last_rgb = frame.rgb
-        percept = perceive(box, conf, depth, cfg.width, cfg.height, cfg.edge, cfg.far_m)
+        feathered = regions is not None and self._sim.turbines[0].params.pitch_deg > cfg.edge.feathered_pitch_deg
+        percept = perceive(box, conf, depth, cfg.width, cfg.height, cfg.edge, cfg.far_m, regions, hub_xy, feathered)
         if self._tracker is not None:
             self._tracker.set_depth(percept.closest_m)
         return percept
 
+    @property
+    def detector(self) -> Any:
+        """The detector of yolo perception (None for oracle); several environments may share one."""
+        return self._detector
+
     def _detect(self, rgb: np.ndarray) -> Any:
-        """The detector on one RGB image.
-
-        The forward pass runs with ``detector_threads`` torch threads (0: all cores); the process's
-        thread count is restored afterwards (switching measured free of cost on an idle machine).
-        """
-        import torch
-
-        k = self.cfg.detector_threads or os.cpu_count() or 1
-        before = torch.get_num_threads()
-        if before != k:
-            torch.set_num_threads(k)
-        try:
-            return self._detector.predict([rgb], channels="rgb")[0]
-        finally:
-            if before != k:
-                torch.set_num_threads(before)
+        """The detector on one RGB image, with ``detector_threads`` torch threads (:func:`detect_frames`)."""
+        return detect_frames(self._detector, [rgb], self.cfg.detector_threads)[0]
 
     def _distance(self) -> float:
         """UAV-turbine distance D: from the drone's centre to the nearest point of the rotor (hub, blades), m."""
@@ -337,6 +395,7 @@ class TurbineInspectionEnv(gymnasium.Env):
             self._seed_base = int(self.np_random.integers(2**31))
         episode = self._episode
         self._episode += 1
+        self._pending = None
         rng = np.random.default_rng([self._seed_base, episode])
         from wtkit.sim import sample_scene
 
@@ -384,12 +443,16 @@ class TurbineInspectionEnv(gymnasium.Env):
         mx, my = (p.edge[0] + p.edge[2]) / 2.0, (p.edge[1] + p.edge[3]) / 2.0
         return in_optimal_region(mx, my, p.width, p.height, self.cfg.reward.region)
 
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+    def _check_action(self, action: Any) -> int:
         if self._drone is None:
             raise RuntimeError("call reset() before step()")
         a = int(action)
         if not 0 <= a < 7:
             raise ValueError(f"action {action!r} outside Discrete(7)")
+        return a
+
+    def _fly(self, a: int) -> bool:
+        """Move the set-point by action ``a`` and fly it for one action period; True on a collision."""
         cfg = self.cfg
         if cfg.actions == "authors":
             f, left, up, yaw = AUTHORS_ACTIONS[a][1]
@@ -399,9 +462,41 @@ class TurbineInspectionEnv(gymnasium.Env):
         else:
             dx, dy, dz = TRANSLATE_ACTIONS[a][1]
             self.drone.move_world(dx * cfg.step_m, dy * cfg.step_m, dz * cfg.step_m, cfg.min_altitude_m)
-        collided = self.drone.fly(cfg.action_duration_s, self._turbine_bodies)
+        return self.drone.fly(cfg.action_duration_s, self._turbine_bodies)
+
+    def prepare_step(self, action: Any) -> np.ndarray | None:
+        """The first half of ``step(action)``, for a detector batched over environments.
+
+        Flies ``action`` and captures the camera frame; returns the RGB image the detector has to
+        see (yolo perception) or None (oracle). Hand its detections to :meth:`provide_detections`;
+        the next ``step(action)`` with the same action (through any wrappers) then finishes the
+        step with them instead of flying and running the detector itself. The result is that of a
+        plain ``step(action)`` (:class:`wtkit.rl.vec.BatchedPerceptionVecEnv` relies on this).
+        """
+        a = self._check_action(action)
+        collided = self._fly(a)
+        captured = self._capture()
+        self._pending = {"action": a, "collided": collided, "captured": captured, "detections": None}
+        return None if self.perception == "oracle" else captured.rgb
+
+    def provide_detections(self, detections: Any) -> None:
+        """The detector's output for the image :meth:`prepare_step` returned."""
+        if self._pending is None:
+            raise RuntimeError("provide_detections() without a prepare_step()")
+        self._pending["detections"] = detections
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        a = self._check_action(action)
+        cfg = self.cfg
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            if pending["action"] != a:
+                raise RuntimeError(f"step({a}) after prepare_step({pending['action']}): the actions must agree")
+            collided, captured, detections = pending["collided"], pending["captured"], pending["detections"]
+        else:
+            collided, captured, detections = self._fly(a), None, None
         self._step += 1
-        percept = self._perceive()
+        percept = self._perceive(captured, detections)
         prev = self._distance_m
         self._distance_m = self._distance()
         self._missed = 0 if percept.detected else self._missed + 1

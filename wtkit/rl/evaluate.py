@@ -73,6 +73,48 @@ def summarise(name: str, results: list[EpisodeResult]) -> PolicyStats:
     )
 
 
+def _result(info: dict[str, Any], ret: float, length: int, traj: list[list[float]], hub: list[float]) -> EpisodeResult:
+    """An episode's result from its last step's ``info``."""
+    return EpisodeResult(
+        success=bool(info.get("is_success", False)),
+        ret=ret,
+        length=length,
+        final_distance_m=float(info["distance_m"]),
+        distance_error_m=float(info["distance_error_m"]),
+        collided=bool(info["collided"]),
+        lost_target=bool(info["lost_target"]),
+        trajectory=traj,
+        hub=hub,
+    )
+
+
+def episode_result(infos: Sequence[dict[str, Any]], ret: float) -> EpisodeResult:
+    """An episode's result from its reset info followed by every step's info (and its return)."""
+    return _result(infos[-1], ret, len(infos) - 1, [i["position"].tolist() for i in infos], infos[0]["hub"].tolist())
+
+
+def run_vec_policy_episodes(
+    venv: Any,
+    policy: Any,
+    episodes: int,
+    stream: int,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[EpisodeResult]:
+    """:func:`run_episodes` in a vector env (:func:`wtkit.rl.vec.run_vec_episodes`: same episodes,
+    several at a time); ``policy`` is a batch policy or one policy per environment."""
+    from wtkit.rl.vec import run_vec_episodes
+
+    got: dict[int, EpisodeResult] = {}
+
+    def on_episode(k: int, infos: list[dict[str, Any]], ret: float) -> None:
+        got[k] = episode_result(infos, ret)
+        if progress is not None:
+            progress(len(got), episodes)
+
+    run_vec_episodes(venv, policy, episodes, stream, on_episode)
+    return [got[k] for k in range(episodes)]
+
+
 def run_episodes(
     env: Any,
     policy: Policy,
@@ -80,40 +122,69 @@ def run_episodes(
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
     seed_base: int = EVAL_SEED_BASE,
+    on_step: Callable[[int, int | None, float, dict[str, Any], bool], None] | None = None,
 ) -> list[EpisodeResult]:
     """Run ``episodes`` episodes of ``policy`` on ``env`` from the seed stream ``seed_base + seed``
-    (by default the held-out evaluation streams)."""
+    (by default the held-out evaluation streams).
+
+    ``on_step(episode, action, reward, info, done)``, when given, is called after each reset
+    (``action`` None, ``reward`` 0) and after each step, e.g. to film the episode (:func:`video_recorder`).
+    """
     results = []
     obs, info = env.reset(seed=seed_base + seed)
     for k in range(episodes):
         if k > 0:
             obs, info = env.reset()
+        if on_step is not None:
+            on_step(k, None, 0.0, info, False)
         traj = [info["position"].tolist()]
         hub = info["hub"].tolist()
         ret, length = 0.0, 0
         while True:
-            obs, r, terminated, truncated, info = env.step(policy(obs))
+            action = policy(obs)
+            obs, r, terminated, truncated, info = env.step(action)
             ret += float(r)
             length += 1
             traj.append(info["position"].tolist())
+            if on_step is not None:
+                on_step(k, int(action), float(r), info, bool(terminated or truncated))
             if terminated or truncated:
                 break
-        results.append(
-            EpisodeResult(
-                success=bool(info.get("is_success", False)),
-                ret=ret,
-                length=length,
-                final_distance_m=float(info["distance_m"]),
-                distance_error_m=float(info["distance_error_m"]),
-                collided=bool(info["collided"]),
-                lost_target=bool(info["lost_target"]),
-                trajectory=traj,
-                hub=hub,
-            )
-        )
+        results.append(_result(info, ret, length, traj, hub))
         if progress is not None:
             progress(k + 1, episodes)
     return results
+
+
+def video_recorder(
+    env: Any, folder: str | Path, name: str, episodes: int, fmt: str = "mp4", written: list[Path] | None = None
+) -> Callable[[int, int | None, float, dict[str, Any], bool], None]:
+    """An ``on_step`` for :func:`run_episodes` that films its first ``episodes`` episodes.
+
+    ``env`` must render (``render_mode="rgb_array"``); episode k becomes ``folder/<name>_ep<k>.<fmt>``
+    (:mod:`wtkit.viz.video`), written when the episode ends; each path is appended to ``written``.
+    """
+    from wtkit.rl.env import action_names
+    from wtkit.viz.video import EpisodeVideo, TurbinePlan, episode_outcome, write_video
+
+    cfg: EnvConfig = env.unwrapped.cfg
+    names = action_names(cfg.actions)
+    film: dict[int, EpisodeVideo] = {}
+
+    def on_step(k: int, action: int | None, reward: float, info: dict[str, Any], done: bool) -> None:
+        if k >= episodes:
+            return
+        if action is None:
+            turbine = env.unwrapped._sim.turbines[0]  # the episode's main turbine (as TrajectoryRecorder reads it)
+            plan = TurbinePlan.of(info["hub"], turbine.rotor_axis, turbine.rotor_radius_m, cfg.standoff_range_m)
+            film[k] = EpisodeVideo(plan, cfg.max_steps, region=cfg.reward.region)
+        film[k].add(env.render(), info, None if action is None else names[action], reward)
+        if done:
+            path = write_video(Path(folder) / f"{name}_ep{k:03d}.{fmt}", film.pop(k).frames(episode_outcome(info)))
+            if written is not None:
+                written.append(path)
+
+    return on_step
 
 
 def _load_dqn(model_path: str | Path, device: str) -> tuple[Any, dict[str, Any]]:
@@ -207,9 +278,10 @@ class EvalConfig:
     """Path of the DQN ``model.zip``."""
     episodes: int = 100
     perception: str | None = None
-    """oracle | yolo; None uses the run's perception."""
+    """yolo (the detector in the loop) | oracle (the ablation that reads the segmentation mask); None uses
+    the run's perception (oracle for a zip without a run record)."""
     weights: str | None = None
-    """Detector weights for yolo (None uses the run's)."""
+    """Detector weights for yolo (None uses the run's, else the shipped detector)."""
     seed: int = 0
     constant_policy: str | None = None
     """Optional constant-observation DQN ``model.zip`` to include in the table."""
@@ -222,11 +294,27 @@ class EvalConfig:
     baselines: bool = True
     """Include the random policy and the scripted controller."""
     device: str = "cpu"
+    video_dir: str | None = None
+    """Folder for videos of the first ``video_episodes`` episodes of the ``dqn`` policy (None: no videos)."""
+    video_episodes: int = 3
+    video_format: str = "mp4"
+    """mp4 or gif."""
+    n_envs: int = 0
+    """Environments flying the episodes at once (:func:`run_vec_policy_episodes`, worker processes
+    that batch their detector); 0: 8 with yolo perception, 1 with oracle; with videos, 1."""
 
     def __post_init__(self) -> None:
         check_value("episodes", self.episodes, lo=1)
+        check_value("n_envs", self.n_envs, 0, 64)
         check_value("seed", self.seed, lo=0)
         check_device("device", self.device)
+        check_value("video_episodes", self.video_episodes, lo=1)
+        from wtkit.viz.video import VIDEO_FORMATS
+
+        if self.video_format not in VIDEO_FORMATS:
+            raise ConfigError(
+                f"video_format: {self.video_format!r} is not a video format (expected {' or '.join(VIDEO_FORMATS)})"
+            )
         if self.ensemble and not self.compare_policies:
             raise ConfigError("ensemble: needs policies to average (at least one --compare-policy besides --policy)")
 
@@ -236,20 +324,33 @@ def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None]
 
     Returns:
         a JSON-friendly dict: ``stats`` (list of :class:`PolicyStats` dicts), ``episodes``
-        (per policy, per episode results), ``env_config``, ``perception``, ``seed``.
+        (per policy, per episode results), ``env_config``, ``perception``, ``seed``; with
+        ``video_dir``, ``videos`` (the paths written, the first episodes of ``dqn``).
     """
     import gymnasium
 
     import wtkit.rl  # noqa: F401  (registers the env)
 
+    if cfg.video_dir is not None:
+        from wtkit.viz.video import check_video_format
+
+        check_video_format(cfg.video_format)  # an encoder that is missing is refused before the episodes
     model, meta = _load_dqn(cfg.policy, cfg.device)
     env_cfg: EnvConfig = load_env_config(meta.get("env_config"))
-    perception = cfg.perception or meta.get("perception", "oracle")
+    perception = cfg.perception or meta.get("perception", "oracle")  # a run without a record: the old default
     weights = cfg.weights or meta.get("weights")
+    if perception == "yolo":
+        from wtkit.rl.weights import check_detector, detector_weights
+
+        weights = detector_weights(weights)  # None: the shipped detector
+        if Path(weights).is_file():  # a hub name is checked by the environment once it is loaded
+            check_detector(weights)
+    from wtkit.rl.policy_io import check_action_set
     loaded = [(cfg.policy, model, meta)]
     policies: list[tuple[str, Policy]] = [("dqn", _greedy_policy(model, meta))]
     for path in cfg.compare_policies:
         other, other_meta = _load_dqn(path, cfg.device)
+        check_action_set(path, other_meta, env_cfg.actions)
         loaded.append((path, other, other_meta))
         name = Path(path).resolve().parent.name
         taken = {n for n, _ in policies}
@@ -260,7 +361,8 @@ def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None]
         # the same loaded networks as the single policies above (each model.zip is read once)
         policies.append((f"ensemble_{len(loaded)}", _mean_q_policy(loaded)))
     if cfg.constant_policy is not None:
-        const, _ = load_policy_run(cfg.constant_policy, cfg.device)
+        const, const_meta = load_policy_run(cfg.constant_policy, cfg.device)
+        check_action_set(cfg.constant_policy, const_meta, env_cfg.actions)
         policies.append(("dqn_constant_obs", const))
     if cfg.baselines:
         policies.append(
@@ -277,12 +379,22 @@ def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None]
             )
         )
         policies.append(("random", RandomPolicy(seed=cfg.seed)))
-    env = gymnasium.make("wtkit/TurbineInspection-v0", perception=perception, weights=weights, config=env_cfg)
+    n_envs = cfg.n_envs or (8 if perception == "yolo" else 1)
+    if cfg.video_dir is None and n_envs > 1:
+        return _evaluate_vec(cfg, policies, n_envs, perception, weights, env_cfg, progress)
+    render_mode = None if cfg.video_dir is None else "rgb_array"  # oracle perception renders an extra image
+    env = gymnasium.make(
+        "wtkit/TurbineInspection-v0", perception=perception, weights=weights, config=env_cfg, render_mode=render_mode
+    )
     out: dict[str, Any] = {"perception": perception, "seed": cfg.seed, "episodes": {}, "stats": []}
+    videos: list[Path] = []
     try:
         for name, pol in policies:
             cb = None if progress is None else (lambda i, n, _name=name: progress(_name, i, n))
-            results = run_episodes(env, pol, cfg.episodes, cfg.seed, cb)
+            film = None
+            if cfg.video_dir is not None and name == "dqn":
+                film = video_recorder(env, cfg.video_dir, name, cfg.video_episodes, cfg.video_format, videos)
+            results = run_episodes(env, pol, cfg.episodes, cfg.seed, cb, on_step=film)
             stats = summarise(name, results)
             log.info("%s: success %.2f, return %.1f", name, stats.success_rate, stats.mean_return)
             out["stats"].append(asdict(stats))
@@ -291,6 +403,41 @@ def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None]
         env.close()
     from wtkit.config import to_mapping
 
+    out["env_config"] = to_mapping(env_cfg)
+    if cfg.video_dir is not None:
+        out["videos"] = [str(p) for p in videos]
+    return out
+
+
+def _evaluate_vec(
+    cfg: EvalConfig,
+    policies: list[tuple[str, Policy]],
+    n_envs: int,
+    perception: str,
+    weights: Any,
+    env_cfg: EnvConfig,
+    progress: Callable[[str, int, int], None] | None,
+) -> dict[str, Any]:
+    """:func:`evaluate_policies`' episodes flown ``n_envs`` at a time (the same episodes)."""
+    import copy
+
+    from wtkit.config import to_mapping
+    from wtkit.rl.vec import grouped_inspection_envs
+
+    venv = grouped_inspection_envs(min(n_envs, cfg.episodes), perception, weights, env_cfg)
+    out: dict[str, Any] = {"perception": perception, "seed": cfg.seed, "episodes": {}, "stats": []}
+    try:
+        for name, pol in policies:
+            cb = None if progress is None else (lambda i, n, _name=name: progress(_name, i, n))
+            # the scripted controller keeps state within an episode: one per environment
+            per_env = [copy.deepcopy(pol) if isinstance(pol, ScriptedPolicy) else pol for _ in range(venv.num_envs)]
+            results = run_vec_policy_episodes(venv, per_env, cfg.episodes, EVAL_SEED_BASE + cfg.seed, cb)
+            stats = summarise(name, results)
+            log.info("%s: success %.2f, return %.1f", name, stats.success_rate, stats.mean_return)
+            out["stats"].append(asdict(stats))
+            out["episodes"][name] = [asdict(r) for r in results]
+    finally:
+        venv.close()
     out["env_config"] = to_mapping(env_cfg)
     return out
 
@@ -306,4 +453,5 @@ __all__ = [
     "load_policy_run",
     "run_episodes",
     "summarise",
+    "video_recorder",
 ]

@@ -266,6 +266,25 @@ def check_spaces(pf: PolicyFile, observation_space: Any, action_space: Any) -> N
         raise WeightsError(f"{pf.name}: {pf.n_actions} actions do not match the environment's {n}")
 
 
+def check_action_set(name: str | Path, run_meta: Mapping[str, Any], actions: str) -> None:
+    """Refuse a policy trained with another action set than the environment's ``actions``.
+
+    Both sets are ``Discrete(7)`` (``authors``: forward, backward, yaws, up, down, hover;
+    ``translate``: world-frame moves), so the spaces match while every output means another move.
+    ``run_meta`` is the policy's run record (``env_config.json``); without an ``env_config`` in it
+    the set is unknown and the policy is let through.
+    """
+    env_cfg = run_meta.get("env_config")
+    if not isinstance(env_cfg, Mapping):
+        return
+    theirs = env_cfg.get("actions", "authors")
+    if theirs != actions:
+        raise WeightsError(
+            f"{name}: trained with the {theirs!r} action set, this environment flies {actions!r} "
+            "(the same 7 outputs would mean other moves)"
+        )
+
+
 class _SpacesOnly(gymnasium.Env):
     """Only the spaces of an environment: enough to build a DQN that predicts (it cannot step)."""
 
@@ -509,6 +528,7 @@ __all__ = [
     "CHECKPOINT_FORMAT",
     "POLICY_FORMAT",
     "WTKIT_MEMBER",
+    "check_action_set",
     "check_replay_fits",
     "check_spaces",
     "Checkpoint",

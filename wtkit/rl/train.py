@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import logging
+import os
 import re
 import time
 from collections.abc import Callable
@@ -42,11 +43,60 @@ from wtkit.rl.checkpoint import (
 )
 from wtkit.rl.config import load_env_config
 from wtkit.rl.validation import validation_callback
+from wtkit.rl.vec import env_workers
+from wtkit.rl.weights import check_detector, detector_weights
 
 log = logging.getLogger(__name__)
 
 MAX_TRAIN_SEED = 100_000
 """Training seed bases stay below this (evaluation uses 1 000 000 and up, validation 500 000 and up)."""
+ENVS_PER_CORE = 4
+"""``n_envs`` is refused above this many training environments per CPU core (``os.cpu_count()``):
+each one is a process stepping physics, rendering and, with yolo perception, a detector."""
+ENV_MEMORY_MB = {"oracle": 700, "yolo": 950}
+"""Resident memory of one environment process, in MiB (measured: 663 with oracle perception, 898 with
+yolo perception and the shipped yolov5s, at the default 320 x 240 with torch and stable-baselines3
+imported). With ``n_envs`` > 1, the ``n_envs`` subprocesses and the trainer (holding the validation
+environment) must fit the memory available (``MemAvailable`` of ``/proc/meminfo``)."""
+EXTRA_ENV_MEMORY_MB = 150
+"""Memory of each further environment in a worker process (its pybullet world and scene), MiB."""
+
+
+def _mem_available_mb() -> float | None:
+    """``MemAvailable`` of ``/proc/meminfo`` in MiB; None where it cannot be read (not Linux)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) / 1024
+    except (OSError, ValueError, IndexError, UnicodeDecodeError):
+        return None
+    return None
+
+
+def check_n_envs(n_envs: int, perception: str) -> None:
+    """Refuse more training environments than this machine can run: more than :data:`ENVS_PER_CORE`
+    per CPU core, or (with ``n_envs`` > 1) more than the available memory holds: the training and the
+    validation environments run in :func:`env_workers` processes each, at :data:`ENV_MEMORY_MB` per
+    process plus :data:`EXTRA_ENV_MEMORY_MB` per further environment in it; the memory check is
+    skipped where it is unknown."""
+    if n_envs <= 1:
+        return
+    cores = os.cpu_count() or 1
+    if n_envs > ENVS_PER_CORE * cores:
+        raise ConfigError(
+            f"n_envs: {n_envs} is more than this machine runs (at most {ENVS_PER_CORE * cores}: "
+            f"{ENVS_PER_CORE} per CPU core, {cores} cores)"
+        )
+    available = _mem_available_mb()
+    each = ENV_MEMORY_MB.get(perception, max(ENV_MEMORY_MB.values()))
+    processes = 2 * env_workers(n_envs) + 1
+    need = processes * each + 2 * max(0, n_envs - env_workers(n_envs)) * EXTRA_ENV_MEMORY_MB
+    if available is not None and need > available:
+        raise ConfigError(
+            f"n_envs: {n_envs} environments with {perception} perception need about {need / 1024:.1f} GiB "
+            f"({processes} processes), this machine has {available / 1024:.1f} GiB available"
+        )
 
 
 @dataclass(frozen=True)
@@ -54,11 +104,17 @@ class TrainConfig:
     """One ``train-policy`` run."""
 
     steps: int = 15_000
-    perception: Literal["oracle", "yolo"] = "oracle"
+    perception: Literal["oracle", "yolo"] = "yolo"
+    """yolo: the detector in the loop (``weights``); oracle: the ablation whose rotor box comes from the
+    segmentation mask (no detector)."""
     weights: str | None = None
-    """Detector checkpoint for perception=yolo."""
-    n_envs: int = 1
-    """Parallel environments (SubprocVecEnv when > 1)."""
+    """Detector checkpoint for perception=yolo; None: the shipped detector
+    (:data:`wtkit.rl.weights.SHIPPED_DETECTOR`, from the current folder; a resumed run keeps its own)."""
+    n_envs: int = 0
+    """Training environments; 0: 8 with yolo perception, 1 with oracle. More than one run in
+    ``min(n_envs, cores)`` worker processes, each batching its environments' detector
+    (:class:`~wtkit.rl.vec.GroupedVecEnv`); at most what :func:`check_n_envs` allows.
+    ``train_freq`` and ``gradient_steps`` count transitions, whatever ``n_envs``."""
     seed: int = 0
     env_config: str | None = None
     """EnvConfig YAML (None: defaults)."""
@@ -115,13 +171,15 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         check_value("steps", self.steps, 1)
-        check_value("n_envs", self.n_envs, 1, 64)
+        check_value("n_envs", self.n_envs, 0, 64)
+        if self.n_envs == 0 and not self.resume:  # a resumed run keeps its own
+            object.__setattr__(self, "n_envs", 8 if self.perception == "yolo" else 1)
         check_value("seed", self.seed, 0, MAX_TRAIN_SEED - 1)
         check_device("device", self.device)
         if self.perception not in ("oracle", "yolo"):
             raise ConfigError(f"perception: expected 'oracle' or 'yolo', got {self.perception!r}")
-        if self.perception == "yolo" and not self.weights:
-            raise ConfigError("weights: --perception yolo needs detector weights (--weights PATH)")
+        if self.perception == "yolo" and self.weights is None and not self.resume:
+            object.__setattr__(self, "weights", detector_weights(None))
         if self.weights is not None and not Path(self.weights).is_file():
             raise ConfigError(f"weights: {self.weights}: file not found")
         if self.env_config is not None and not Path(self.env_config).is_file():
@@ -131,6 +189,7 @@ class TrainConfig:
         check_value("exploration_initial_eps", self.exploration_initial_eps, 0.0, 1.0)
         check_value("exploration_final_eps", self.exploration_final_eps, 0.0, 1.0)
         check_value("exploration_fraction", self.exploration_fraction, 0.0, 1.0)
+        check_n_envs(self.n_envs, self.perception)
 
 
 @dataclass(frozen=True)
@@ -166,7 +225,7 @@ def _env_factory(rank: int, cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Ca
     """Environment ``rank`` of the run: the env, its trajectory recorder and Monitor, and (outermost)
     the :class:`~wtkit.rl.checkpoint.EpisodeLog` that lets a checkpoint restore its episode."""
 
-    def make() -> Any:
+    def make(detector: Any = None) -> Any:
         import gymnasium
         from stable_baselines3.common.monitor import Monitor
 
@@ -179,7 +238,11 @@ def _env_factory(rank: int, cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Ca
         else:
             env_cfg_here = env_cfg
         env = gymnasium.make(
-            "wtkit/TurbineInspection-v0", perception=cfg.perception, weights=cfg.weights, config=env_cfg_here
+            "wtkit/TurbineInspection-v0",
+            perception=cfg.perception,
+            weights=cfg.weights,
+            config=env_cfg_here,
+            detector=detector,
         )
         env = TrajectoryRecorder(env, trajectory_path(run_dir, rank), cfg.trajectory_every)
         env = Monitor(
@@ -239,26 +302,13 @@ class _Plan:
     """``policy.pth`` of ``init_from``."""
 
 
-def _check_detector(weights: str) -> None:
-    """Refuse detector weights that cannot be read safely or do not detect ``rotor`` as class 0."""
-    from wtkit.detect.weights import load_checkpoint
-    from wtkit.sim.simulator import CLASS_NAMES
-
-    names = load_checkpoint(weights)["names"]
-    if not names or names[0] != CLASS_NAMES[0]:
-        raise ConfigError(
-            f"weights: {weights}: class 0 is {names[0] if names else None!r}, expected {CLASS_NAMES[0]!r} "
-            "(a detector trained on wtkit data, classes rotor, blade, tower)"
-        )
-
-
 def _plan(cfg: TrainConfig) -> _Plan:
     """Read and check everything a run needs (config, checkpoint, weights, device, init_from, env)."""
     import gymnasium
 
     import wtkit.rl  # noqa: F401  (registers the env)
     from wtkit.detect.weights import select_device
-    from wtkit.rl.policy_io import check_spaces, read_checkpoint, read_policy_file
+    from wtkit.rl.policy_io import check_action_set, check_spaces, env_spaces, read_checkpoint, read_policy_file
 
     run_dir = next_run_dir(Path(cfg.project), cfg.name)
     ckpt = None
@@ -279,11 +329,13 @@ def _plan(cfg: TrainConfig) -> _Plan:
         run_meta = _run_meta(cfg, env_cfg)
     device = str(select_device(cfg.device))
     if cfg.weights is not None:
-        _check_detector(cfg.weights)
+        check_detector(cfg.weights)  # readable, with the rotor and blade classes yolo perception reads
     init = None
     if cfg.init_from is not None and ckpt is None:
         try:
             init = read_policy_file(cfg.init_from)
+            check_spaces(init, *env_spaces())  # before an environment is built for it
+            check_action_set(init.name, init.run_meta, env_cfg.actions)
         except WtkitError as exc:
             raise ConfigError(f"init_from: {exc}") from None
     probe = gymnasium.make("wtkit/TurbineInspection-v0", perception=cfg.perception, weights=cfg.weights, config=env_cfg)
@@ -349,8 +401,15 @@ def _start_outputs(plan: _Plan) -> None:
 
 
 def _build_model(cfg: TrainConfig, venv: Any, device: str, run_dir: Path) -> Any:
-    """The run's stable-baselines3 DQN (seeded with ``cfg.seed``) on ``venv``."""
+    """The run's stable-baselines3 DQN (seeded with ``cfg.seed``) on ``venv``.
+
+    stable-baselines3 counts ``train_freq`` in vector steps (``n_envs`` transitions each) and runs
+    ``gradient_steps`` per round; the run's values count transitions, so the updates per transition
+    (the replay ratio) stay those of one environment.
+    """
     from stable_baselines3 import DQN
+
+    train_freq, gradient_steps = sb3_schedule(cfg.train_freq, cfg.gradient_steps, cfg.n_envs)
 
     return DQN(
         "MlpPolicy",
@@ -359,8 +418,8 @@ def _build_model(cfg: TrainConfig, venv: Any, device: str, run_dir: Path) -> Any
         buffer_size=cfg.buffer_size,
         learning_starts=cfg.learning_starts,
         batch_size=cfg.batch_size,
-        train_freq=cfg.train_freq,
-        gradient_steps=cfg.gradient_steps,
+        train_freq=train_freq,
+        gradient_steps=gradient_steps,
         target_update_interval=cfg.target_update_interval,
         exploration_fraction=cfg.exploration_fraction,
         exploration_initial_eps=cfg.exploration_initial_eps,
@@ -376,13 +435,43 @@ def _build_model(cfg: TrainConfig, venv: Any, device: str, run_dir: Path) -> Any
     )
 
 
-def _make_venv(plan: _Plan) -> Any:
-    """The run's training environments (subprocesses when ``n_envs`` > 1)."""
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+def sb3_schedule(train_freq: int, gradient_steps: int, n_envs: int) -> tuple[int, int]:
+    """stable-baselines3's (train_freq in vector steps, gradient_steps) for ``gradient_steps`` updates
+    per ``train_freq`` transitions with ``n_envs`` environments."""
+    freq = max(1, train_freq // n_envs)
+    return freq, max(1, round(gradient_steps * freq * n_envs / train_freq))
+
+
+def _make_venv(plan: _Plan, ranks: range | None = None, factory: Callable[..., Any] | None = None) -> Any:
+    """The run's training environments: in this process for one, else in worker processes that
+    batch their environments' perception (:class:`~wtkit.rl.vec.GroupedVecEnv`)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from wtkit.rl.vec import GroupedVecEnv
 
     cfg = plan.cfg
-    factories = [_env_factory(i, cfg, plan.env_cfg, plan.run_dir) for i in range(cfg.n_envs)]
-    return SubprocVecEnv(factories, start_method="spawn") if cfg.n_envs > 1 else DummyVecEnv(factories)
+    ranks = range(cfg.n_envs) if ranks is None else ranks
+    factories = [
+        factory(i) if factory is not None else _env_factory(i, cfg, plan.env_cfg, plan.run_dir) for i in ranks
+    ]
+    if len(factories) == 1:
+        return DummyVecEnv(factories)
+    make_detector = None
+    if cfg.perception == "yolo":
+        from wtkit.rl.env import make_detector as _make_detector
+
+        make_detector = functools.partial(_make_detector, cfg.weights, plan.env_cfg)
+    return GroupedVecEnv(factories, env_workers(len(factories)), make_detector, threads=1)
+
+
+def _validation_factory(cfg: TrainConfig, env_cfg: Any) -> Callable[[int], Callable[..., Any]]:
+    """Factories of the validation environments (no recorder, no monitor)."""
+    from wtkit.rl.vec import inspection_env
+
+    def factory(rank: int) -> Callable[..., Any]:
+        return functools.partial(inspection_env, perception=cfg.perception, weights=cfg.weights, config=env_cfg)
+
+    return factory
 
 
 def _learn(model: Any, plan: _Plan, progress: Callable[[int, int, float], None] | None) -> float:
@@ -391,24 +480,33 @@ def _learn(model: Any, plan: _Plan, progress: Callable[[int, int, float], None] 
 
     cfg, run_dir, ckpt = plan.cfg, plan.run_dir, plan.resume
     validation = None
+    val_venv = None
     if cfg.eval_every > 0:
         restored = ckpt.state.get("validation") if ckpt is not None else None
         save_best = functools.partial(_save_model, path=run_dir / "best_model.zip", run_meta=plan.run_meta)
-        validation = validation_callback(cfg, plan.probe_env, run_dir, save_best, restored)
+        val_env = plan.probe_env
+        if cfg.n_envs > 1:  # validation episodes several at a time, as the training envs run
+            n_val = min(cfg.n_envs, cfg.eval_episodes)
+            val_env = val_venv = _make_venv(plan, range(n_val), _validation_factory(cfg, plan.env_cfg))
+        validation = validation_callback(cfg, val_env, run_dir, save_best, restored)
     callbacks = [validation] if validation is not None else []
     if progress is not None:
         callbacks.append(_progress_callback(progress, cfg.steps))
     callbacks.append(checkpoint_callback(cfg, run_dir, plan.run_meta, validation, ckpt))  # last: sets the RNGs
     remaining = cfg.steps - model.num_timesteps
     t0 = time.perf_counter()
-    if remaining > 0:
-        model.learn(
-            total_timesteps=remaining,
-            callback=CallbackList(callbacks),
-            tb_log_name="dqn",
-            reset_num_timesteps=ckpt is None,
-            log_interval=4,
-        )
+    try:
+        if remaining > 0:
+            model.learn(
+                total_timesteps=remaining,
+                callback=CallbackList(callbacks),
+                tb_log_name="dqn",
+                reset_num_timesteps=ckpt is None,
+                log_interval=4,
+            )
+    finally:
+        if val_venv is not None:
+            val_venv.close()
     return time.perf_counter() - t0
 
 

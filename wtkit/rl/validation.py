@@ -39,7 +39,8 @@ def validation_callback(cfg: TrainConfig, env: Any, run_dir: Path, on_best: Call
     Args:
         cfg: the run (``eval_every``, ``eval_episodes``, ``seed``, ``n_envs``, ``constant_obs``,
             ``init_from``).
-        env: the environment the validation episodes are flown in (not a training one).
+        env: the environment the validation episodes are flown in (not a training one), or a
+            vector env of such environments (flown several episodes at a time, the same episodes).
         run_dir: where ``validation.csv`` is written after every check.
         on_best: called with the model whenever a check beats every earlier one.
         restored: for a resumed run, the record at its checkpoint (``state()`` of the callback then:
@@ -48,8 +49,9 @@ def validation_callback(cfg: TrainConfig, env: Any, run_dir: Path, on_best: Call
     The schedule counts environment steps, so it goes on unchanged after a resume.
     """
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecEnv
 
-    from wtkit.rl.evaluate import run_episodes, summarise
+    from wtkit.rl.evaluate import run_episodes, run_vec_policy_episodes, summarise
 
     every = max(1, cfg.eval_every // cfg.n_envs)
 
@@ -81,10 +83,17 @@ def validation_callback(cfg: TrainConfig, env: Any, run_dir: Path, on_best: Call
                 self._check()
             return True
 
+        def _batch_policy(self, obs: np.ndarray) -> np.ndarray:
+            x = np.zeros_like(obs) if cfg.constant_obs else obs
+            return self.model.predict(x, deterministic=True)[0]
+
         def _check(self) -> None:
-            stats = summarise(
-                "val", run_episodes(env, self._policy, cfg.eval_episodes, cfg.seed, seed_base=VALIDATION_SEED_BASE)
-            )
+            if isinstance(env, VecEnv):
+                stream = VALIDATION_SEED_BASE + cfg.seed
+                results = run_vec_policy_episodes(env, self._batch_policy, cfg.eval_episodes, stream)
+            else:
+                results = run_episodes(env, self._policy, cfg.eval_episodes, cfg.seed, seed_base=VALIDATION_SEED_BASE)
+            stats = summarise("val", results)
             self.logger.record("eval/success_rate", stats.success_rate)
             self.logger.record("eval/mean_reward", stats.mean_return)
             self.logger.record("eval/mean_ep_length", stats.mean_length)
