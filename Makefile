@@ -33,6 +33,8 @@ demo: $(STAMP)
 	$(WTKIT) eval --policy $(DEMO)/policy/model.zip --episodes 5 --json-out $(DEMO)/policy/eval.json --plots $(DEMO)/policy/eval
 	$(WTKIT) eval --policy $(DEMO)/policy/model.zip --perception oracle --episodes 10 \
 		--json-out $(DEMO)/policy/eval_oracle.json
+	$(WTKIT) eval --policy weights/wtkit-dqn-turbine.zip --episodes 8 --json-out $(DEMO)/shipped-policy/eval.json \
+		--video $(DEMO)/shipped-policy/videos --video-episodes 1
 	@echo ""
 	@echo "demo results in $(DEMO)/:"
 	@echo "  data/preview.jpg        labelled synthetic images (dataset: data/data.yaml)"
@@ -41,6 +43,8 @@ demo: $(STAMP)
 	@echo "  eval/                   mAP report (metrics.json) and plots"
 	@echo "  policy/                 600-step DQN run with the shipped detector in the loop (model.zip, plots),"
 	@echo "                          its evaluation table (eval.json) and the oracle ablation (eval_oracle.json)"
+	@echo "  shipped-policy/         the shipped DQN (weights/wtkit-dqn-turbine.zip) on 8 episodes, and a video"
+	@echo "                          of one: camera with the tracked box and leading edge, top view of the path"
 
 test: $(STAMP)
 	$(PY) -m pytest -q tests

@@ -337,3 +337,10 @@ def test_32px_box_read_back_from_yolo_labels_is_small_as_its_exact_pixel_box(tmp
     r = evaluate(gt, preds, NAMES)
     assert r.coco.map_small == pytest.approx(1.0) and r.coco.map_medium == pytest.approx(1.0)
     assert r.coco.map_large == -1
+
+
+def test_one_box_iou_for_detection_and_evaluation() -> None:
+    import wtkit.detect.boxes
+    import wtkit.eval.yolo_protocol
+
+    assert wtkit.eval.yolo_protocol.box_iou is wtkit.detect.boxes.box_iou

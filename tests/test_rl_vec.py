@@ -152,3 +152,12 @@ def test_vec_episodes_are_the_sequential_episodes():
         assert sorted(got) == list(range(5))
         for k, r in enumerate(expected):  # vector envs keep rewards as float32
             assert got[k][1:] == (r.length, r.trajectory) and got[k][0] == pytest.approx(r.ret, rel=1e-6)
+
+
+def test_wilson_interval_of_success_rates():
+    from wtkit.rl.evaluate import wilson_interval
+
+    lo, hi = wilson_interval(90, 100)
+    assert lo == pytest.approx(0.8256, abs=1e-4) and hi == pytest.approx(0.9448, abs=1e-4)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == pytest.approx(1.0)
+    assert wilson_interval(0, 0) == (0.0, 1.0)

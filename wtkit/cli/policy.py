@@ -192,12 +192,13 @@ def eval_policy_command(
     table = Table(
         title=f"{episodes} held-out episodes, perception={result['perception']}, seed={seed}", title_justify="left"
     )
-    for col in ("policy", "success", "return", "length", "dist. err (m)", "collisions", "target lost"):
+    for col in ("policy", "success", "95 % interval", "return", "length", "dist. err (m)", "collisions", "target lost"):
         table.add_column(col, justify="left" if col == "policy" else "right")
     for s in result["stats"]:
         table.add_row(
             s["name"],
             f"{100 * s['success_rate']:.0f} %",
+            "{:.0f}-{:.0f} %".format(*(100 * v for v in s["success_ci95"])),
             f"{s['mean_return']:.1f} ± {s['std_return']:.1f}",
             f"{s['mean_length']:.1f}",
             f"{s['mean_distance_error_m']:.1f}",

@@ -23,31 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wtkit.detect.boxes import box_iou
+
 IOU_THRESHOLDS = np.linspace(0.5, 0.95, 10)
 """The ten IoU thresholds 0.50, 0.55, ..., 0.95."""
 
 _EPS = 1e-16
-
-
-def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """IoU matrix of two box sets.
-
-    Args:
-        a: [n, 4] xyxy.
-        b: [m, 4] xyxy.
-
-    Returns:
-        float64 [n, m]; 0 where a box has no area.
-    """
-    a = np.asarray(a, np.float64).reshape(-1, 4)
-    b = np.asarray(b, np.float64).reshape(-1, 4)
-    iw = np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0])
-    ih = np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1])
-    inter = np.clip(iw, 0, None) * np.clip(ih, 0, None)
-    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
-    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
-    union = area_a[:, None] + area_b[None, :] - inter
-    return np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
 
 
 def _paired_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:

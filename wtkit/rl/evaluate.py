@@ -55,6 +55,18 @@ class PolicyStats:
     mean_distance_error_m: float
     collisions: int
     target_losses: int
+    success_ci95: tuple[float, float] = (0.0, 1.0)
+    """Wilson 95 % interval of the success rate over these episodes."""
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a success rate (``z`` = 1.96: 95 %); (0, 1) for no episodes."""
+    if n <= 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (float(max(0.0, centre - half)), float(min(1.0, centre + half)))
 
 
 def summarise(name: str, results: list[EpisodeResult]) -> PolicyStats:
@@ -70,6 +82,7 @@ def summarise(name: str, results: list[EpisodeResult]) -> PolicyStats:
         mean_distance_error_m=float(np.mean([r.distance_error_m for r in results])) if results else 0.0,
         collisions=int(sum(r.collided for r in results)),
         target_losses=int(sum(r.lost_target for r in results)),
+        success_ci95=wilson_interval(sum(bool(r.success) for r in results), len(results)),
     )
 
 
