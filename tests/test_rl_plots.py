@@ -28,3 +28,17 @@ def test_episodes_of_several_environments_interleave_by_their_steps(tmp_path: Pa
     np.testing.assert_array_equal(returns, [10.0, 1.0, 2.0, 20.0])
     np.testing.assert_array_equal(lengths, [8, 10, 15, 22])
     np.testing.assert_array_equal(steps, np.cumsum([8, 10, 15, 22]))
+
+
+def test_trajectories_of_every_environment_in_training_order(tmp_path):
+    import json
+
+    from wtkit.viz.rl_plots import read_trajectories
+
+    def line(k):
+        return json.dumps({"episode": k, "positions": [[0, 0, 0], [1, 0, 0]], "hub": [0, 0, 0]}) + "\n"
+
+    (tmp_path / "trajectories.jsonl").write_text(line(0) + line(100))
+    (tmp_path / "trajectories_1.jsonl").write_text(line(0) + line(100))
+    (tmp_path / "trajectories_2.jsonl").write_text(line(0))
+    assert [t["episode"] for t in read_trajectories(tmp_path)] == [0, 1, 2, 300, 301]

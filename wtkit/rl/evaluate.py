@@ -18,6 +18,7 @@ import numpy as np
 
 from wtkit.config import check_device, check_value
 from wtkit.errors import ConfigError
+from wtkit.rl import ENV_ID
 from wtkit.rl.baselines import ConstantObservation, Policy, RandomPolicy, ScriptedPolicy
 from wtkit.rl.config import EnvConfig, load_env_config
 
@@ -397,7 +398,7 @@ def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None]
         return _evaluate_vec(cfg, policies, n_envs, perception, weights, env_cfg, progress)
     render_mode = None if cfg.video_dir is None else "rgb_array"  # oracle perception renders an extra image
     env = gymnasium.make(
-        "wtkit/TurbineInspection-v0", perception=perception, weights=weights, config=env_cfg, render_mode=render_mode
+        ENV_ID, perception=perception, weights=weights, config=env_cfg, render_mode=render_mode
     )
     out: dict[str, Any] = {"perception": perception, "seed": cfg.seed, "episodes": {}, "stats": []}
     videos: list[Path] = []

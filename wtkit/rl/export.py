@@ -35,6 +35,7 @@ from wtkit.detect.export import (
 )
 from wtkit.detect.onnx_backend import POLICY_FORMAT
 from wtkit.errors import WeightsError
+from wtkit.rl import ENV_ID
 
 log = logging.getLogger(__name__)
 
@@ -169,7 +170,7 @@ def export_policy_onnx(
         "net_arch": json.dumps([int(m.out_features) for m in net if isinstance(m, torch.nn.Linear)][:-1]),
         "constant_obs": json.dumps(bool(run.get("constant_obs", False))),
         "perception": json.dumps(run.get("perception")),
-        "env_id": json.dumps(run.get("env_id", "wtkit/TurbineInspection-v0")),
+        "env_id": json.dumps(run.get("env_id", ENV_ID)),
         "env_config": json.dumps(env_cfg or None),
         "input": "obs [B, obs_dim] float32 observation vector",
         "output": "q_values [B, n_actions] float32; greedy action = argmax",

@@ -29,6 +29,7 @@ from typing import Any, Literal
 from wtkit.config import check_device, check_value, to_mapping
 from wtkit.errors import ConfigError, WtkitError
 from wtkit.fsio import atomic_write_bytes, atomic_write_json
+from wtkit.rl import ENV_ID
 from wtkit.rl.checkpoint import (
     EpisodeLog,
     check_run_files,
@@ -238,7 +239,7 @@ def _env_factory(rank: int, cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Ca
         else:
             env_cfg_here = env_cfg
         env = gymnasium.make(
-            "wtkit/TurbineInspection-v0",
+            ENV_ID,
             perception=cfg.perception,
             weights=cfg.weights,
             config=env_cfg_here,
@@ -263,7 +264,7 @@ def _run_meta(cfg: TrainConfig, env_cfg: Any) -> dict[str, Any]:
     from wtkit import __version__
 
     return {
-        "env_id": "wtkit/TurbineInspection-v0",
+        "env_id": ENV_ID,
         "wtkit_version": __version__,
         "perception": cfg.perception,
         "weights": cfg.weights,
@@ -338,7 +339,7 @@ def _plan(cfg: TrainConfig) -> _Plan:
             check_action_set(init.name, init.run_meta, env_cfg.actions)
         except WtkitError as exc:
             raise ConfigError(f"init_from: {exc}") from None
-    probe = gymnasium.make("wtkit/TurbineInspection-v0", perception=cfg.perception, weights=cfg.weights, config=env_cfg)
+    probe = gymnasium.make(ENV_ID, perception=cfg.perception, weights=cfg.weights, config=env_cfg)
     try:
         for what, pf in (("init_from", init), ("resume", ckpt.policy if ckpt else None)):
             if pf is None:

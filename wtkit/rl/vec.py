@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
+from wtkit.rl import ENV_ID
 from wtkit.rl.perception import detect_frames
 
 
@@ -309,7 +310,7 @@ def inspection_env(detector: Any = None, **kwargs: Any) -> Any:
 
     import wtkit.rl  # noqa: F401  (registers the env)
 
-    return gymnasium.make("wtkit/TurbineInspection-v0", detector=detector, **kwargs)
+    return gymnasium.make(ENV_ID, detector=detector, **kwargs)
 
 
 def run_vec_episodes(

@@ -150,11 +150,28 @@ def _draw_turbine(ax: Any, hub_h: float, radius: float, radii: Sequence[float] =
 
 
 def read_trajectories(run_dir: Path) -> list[dict[str, Any]]:
-    """Recorded trajectories of environment 0 (``trajectories.jsonl``), in episode order."""
-    f = Path(run_dir) / "trajectories.jsonl"
-    if not f.is_file():
-        return []
-    return [json.loads(ln) for ln in f.read_text(encoding="utf-8").splitlines() if ln.strip()]
+    """Recorded trajectories of every training environment, in training order.
+
+    Environment 0 writes ``trajectories.jsonl``, environment r ``trajectories_<r>.jsonl``; each
+    numbers its own episodes. With n environments running side by side, episode k of
+    environment r is about episode ``k * n + r`` of the run, the number given to it here."""
+    run_dir = Path(run_dir)
+    files = {0: run_dir / "trajectories.jsonl"}
+    for f in run_dir.glob("trajectories_*.jsonl"):
+        rank = f.stem.split("_", 1)[1]
+        if rank.isdigit():
+            files[int(rank)] = f
+    n = max(files) + 1
+    out = []
+    for rank, f in files.items():
+        if not f.is_file():
+            continue
+        for ln in f.read_text(encoding="utf-8").splitlines():
+            if ln.strip():
+                t = json.loads(ln)
+                t["episode"] = int(t["episode"]) * n + rank
+                out.append(t)
+    return sorted(out, key=lambda t: t["episode"])
 
 
 def plot_trajectories(trajs: list[dict[str, Any]], path: Path, title: str) -> Path:
@@ -216,7 +233,9 @@ def plot_training_run(run_dir: Path, env_cfg: Any) -> list[Path]:
             env_cfg.max_steps,
         ),
         plot_curve(steps, rets, "episode reward", "Mean episode reward", out / "fig6_episode_reward.png"),
-        plot_trajectories(read_trajectories(run_dir), out / "fig7_trajectories.png", "Every 100th training episode"),
+        plot_trajectories(
+            read_trajectories(run_dir), out / "fig7_trajectories.png", "Every 100th episode of each environment"
+        ),
     ]
     return paths
 
