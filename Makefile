@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-# The whole pipeline on a small built-in default: data -> detect -> fine-tune -> mAP -> DQN -> policy tables
+# The whole pipeline on a small built-in default: data -> detect -> fine-tune -> mAP -> real photos -> DQN -> policy tables
 # (a short DQN run with the shipped detector in the loop, yolo perception, then the oracle ablation).
 demo: $(STAMP)
 	$(WTKIT) gen-data --out $(DEMO)/data --num-images 48 --seed 0 --workers 2 --resolution 320x240 --overwrite
@@ -29,6 +29,9 @@ demo: $(STAMP)
 		--workers 0 --project $(DEMO) --name detector --exist-ok
 	$(WTKIT) eval --map --data $(DEMO)/data/data.yaml --split val --weights $(DEMO)/detector/weights/best.pt --imgsz 320 \
 		--batch 8 --json-out $(DEMO)/eval/metrics.json --plots $(DEMO)/eval/plots --save-predictions $(DEMO)/eval/predictions.json
+	$(WTKIT) import-masks --images data/real-demo/images --masks data/real-demo/masks --out $(DEMO)/real --overwrite
+	$(WTKIT) eval --map --data $(DEMO)/real/data.yaml --split val --weights $(DEMO_WEIGHTS) --imgsz 640 --batch 4 \
+		--json-out $(DEMO)/real/metrics.json --error-figures $(DEMO)/real/errors
 	$(WTKIT) train-policy --steps 600 --weights $(DEMO_WEIGHTS) --project $(DEMO) --name policy --seed 0
 	$(WTKIT) eval --policy $(DEMO)/policy/model.zip --episodes 5 --json-out $(DEMO)/policy/eval.json --plots $(DEMO)/policy/eval
 	$(WTKIT) eval --policy $(DEMO)/policy/model.zip --perception oracle --episodes 10 \
@@ -41,6 +44,8 @@ demo: $(STAMP)
 	@echo "  detect/                 shipped detector's boxes on the val images"
 	@echo "  detector/               2-epoch fine-tune (weights, results.csv, plots)"
 	@echo "  eval/                   mAP report (metrics.json) and plots"
+	@echo "  real/                   4 real UAV photographs (data/real-demo, WTA, Apache-2.0) as a dataset with per-turbine"
+	@echo "                          boxes, the shipped detector's mAP on them and its worst errors (errors/)"
 	@echo "  policy/                 600-step DQN run with the shipped detector in the loop (model.zip, plots),"
 	@echo "                          its evaluation table (eval.json) and the oracle ablation (eval_oracle.json)"
 	@echo "  shipped-policy/         the shipped DQN (weights/wtkit-dqn-turbine.zip) on 8 episodes, and a video"

@@ -467,3 +467,18 @@ def test_comparison_tile_draws_truth_left_and_confident_predictions_right(tmp_pa
     path = write_small_png(tmp_path / "f.png", np.concatenate([tile[:, :200], hi], axis=0))
     back = cv2.imread(str(path))
     assert back.shape == (2 * 116, 200, 3) and (back[16 + 50, 20] == class_colour(2)).all()
+
+
+def test_the_demo_photographs_import_with_a_rotor_per_turbine(tmp_path: Path) -> None:
+    """The four real photographs shipped for ``make demo`` (data/real-demo, WTA, Apache-2.0)."""
+    root = Path(__file__).resolve().parents[1] / "data" / "real-demo"
+    out = tmp_path / "real"
+    import_masks(ImportConfig(images=root / "images", masks=root / "masks", out=out))
+    counts = {}
+    for f in sorted((out / "labels" / "val").glob("*.txt")):
+        cls = [int(line.split()[0]) for line in f.read_text().splitlines()]
+        counts[f.stem] = (cls.count(0), cls.count(1), cls.count(2))
+    assert sorted(counts) == ["envA_17", "envB_03", "envC_01", "envC_03"]
+    assert counts["envA_17"] == (1, 3, 1)  # the close-up: one turbine, three blades, its tower
+    assert all(r >= 1 and b >= r and t >= 1 for r, b, t in counts.values())
+    assert sum(r for r, _, _ in counts.values()) == 10
