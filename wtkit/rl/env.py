@@ -114,7 +114,7 @@ class TurbineInspectionEnv(gymnasium.Env):
     distance from the drone to the nearest point of the rotor: centring of the rotor box far
     away, centring and length of the leading-edge line near the turbine (w1 = w2 at 30 m), 0.4
     per metre of progress toward the 20 m stand-off, +40 on reaching the inspection pose, -4 per
-    step closer than the stand-off range, -2 per step; -100 for a collision, -20 when the target
+    step closer than the stand-off range, -3 per step; -100 for a collision, -20 when the target
     is lost. ``info["reward_terms"]`` holds every term.
 
     ## Starting State
