@@ -42,3 +42,16 @@ def test_trajectories_of_every_environment_in_training_order(tmp_path):
     (tmp_path / "trajectories_1.jsonl").write_text(line(0) + line(100))
     (tmp_path / "trajectories_2.jsonl").write_text(line(0))
     assert [t["episode"] for t in read_trajectories(tmp_path)] == [0, 1, 2, 300, 301]
+
+
+def test_the_plots_import_nothing_from_the_rl_package():
+    import ast
+    from pathlib import Path
+
+    import wtkit.viz
+
+    for f in Path(wtkit.viz.__file__).parent.glob("*.py"):
+        tree = ast.parse(f.read_text(encoding="utf-8"))
+        names = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+        names += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
+        assert not [m for m in names if m == "wtkit.rl" or m.startswith("wtkit.rl.")], f.name

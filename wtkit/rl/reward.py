@@ -28,6 +28,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from wtkit.rl.config import RewardConfig
 
 
@@ -183,3 +185,10 @@ def step_reward(x: StepInputs, cfg: RewardConfig) -> tuple[float, dict[str, floa
         "total": total,
     }
     return float(total), terms
+
+
+def center_grid(width: int, height: int, region: float) -> np.ndarray:
+    """:func:`center_score` at every pixel centre of a ``width`` x ``height`` image, (height, width)."""
+    xs = np.arange(width) + 0.5
+    ys = np.arange(height) + 0.5
+    return np.array([[center_score(x, y, width, height, region) for x in xs] for y in ys])

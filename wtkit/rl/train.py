@@ -559,9 +559,12 @@ def _finish(plan: _Plan, model: Any, model_path: Path, wall: float, done: int) -
     lens = [e["l"] for e in model.ep_info_buffer]
     plots: tuple[Path, ...] = ()
     if cfg.plots:
+        from wtkit.rl.reward import center_grid
         from wtkit.viz.rl_plots import plot_training_run
 
-        plots = tuple(plot_training_run(run_dir, plan.env_cfg))
+        env_cfg = plan.env_cfg
+        grid = center_grid(env_cfg.width, env_cfg.height, env_cfg.reward.region)
+        plots = tuple(plot_training_run(run_dir, env_cfg, grid))
     episodes = _count_episodes(run_dir)
     atomic_write_json(
         run_dir / "summary.json",

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 
 from wtkit.fsio import atomic_write_bytes
-from wtkit.rl.reward import center_score
 
 WINDOW = 100
 """Episodes averaged per point of the learning curves (stable-baselines3's stats window)."""
@@ -90,13 +89,13 @@ def plot_curve(
     return _save(fig, path)
 
 
-def plot_center_heatmap(width: int, height: int, region: float, path: Path) -> Path:
-    """The centring reward (paper Fig. 4): red +2, pink 0, blue -2, optimal region outlined in green."""
+def plot_center_heatmap(scores: np.ndarray, region: float, path: Path) -> Path:
+    """The centring reward (paper Fig. 4) of every pixel, ``scores`` (height, width): red +2, pink 0,
+    blue -2, the optimal region (``region`` of the half-size) outlined in green."""
     from matplotlib.colors import LinearSegmentedColormap
 
-    xs = np.arange(width) + 0.5
-    ys = np.arange(height) + 0.5
-    z = np.array([[center_score(x, y, width, height, region) for x in xs] for y in ys])
+    z = np.asarray(scores)
+    height, width = z.shape
     cmap = LinearSegmentedColormap.from_list("paper", [(0, 0, 1), (1, 0, 1), (1, 0, 0)])
     fig = _figure(figsize=(6.0, 4.6))
     ax = fig.add_subplot(111)
@@ -217,13 +216,14 @@ def plot_trajectories(trajs: list[dict[str, Any]], path: Path, title: str) -> Pa
     return _save(fig, path)
 
 
-def plot_training_run(run_dir: Path, env_cfg: Any) -> list[Path]:
-    """Figs. 4-7 of one run, written to ``run_dir/plots/``; returns their paths."""
+def plot_training_run(run_dir: Path, env_cfg: Any, center_scores: np.ndarray) -> list[Path]:
+    """Figs. 4-7 of one run, written to ``run_dir/plots/``; returns their paths. ``center_scores``:
+    the centring reward of every pixel (:func:`wtkit.rl.reward.center_grid`)."""
     run_dir = Path(run_dir)
     out = run_dir / "plots"
     steps, rets, lens = read_monitor(run_dir)
     paths = [
-        plot_center_heatmap(env_cfg.width, env_cfg.height, env_cfg.reward.region, out / "fig4_center_reward.png"),
+        plot_center_heatmap(center_scores, env_cfg.reward.region, out / "fig4_center_reward.png"),
         plot_curve(
             steps,
             lens,
