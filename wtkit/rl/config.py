@@ -236,9 +236,8 @@ class EnvConfig:
     once compiled, but the first step of each process waits ~20 s for the compilation."""
     detector_threads: int = 1
     """Torch threads for the detector's forward pass, set for that call only (the rest of the process,
-    e.g. the DQN's MLP, keeps its own setting); 0: every CPU core. On an idle 2-core machine 2 threads
-    gave 17 steps/s against 15 with 1; but when other jobs keep the cores busy, threads waiting on each
-    other made a forward pass take 1.4 s instead of 40 ms, so the default is 1."""
+    e.g. the DQN's MLP, keeps its own setting); 0: every CPU core. Why 1: docs/env.md, "Perception
+    batched over environments"."""
     scene_config: str | None = None
     """Optional scene YAML (the gen-data SceneConfig); None uses the default scene."""
     drone: DroneConfig = field(default_factory=DroneConfig)

@@ -140,8 +140,7 @@ class TrainConfig:
     """Authors: 8. 64 transitions of a 32-float state cost little and give far less noisy updates."""
     train_freq: int = 4
     gradient_steps: int = 16
-    """Authors: 1. Sixteen updates per four steps (replay ratio 4): 15 000 steps are few, updates of the
-    small MLP are cheap. With 8, 1 of 3 seeds still hovered short of the rotor after 15 000 steps."""
+    """Updates per ``train_freq`` transitions (authors: 1; the choice: docs/policy-results.md, "DQN settings")."""
     n_steps: int = 3
     """Authors: 1. Three-step returns carry the progress and pose rewards back faster."""
     target_update_interval: int = 250
