@@ -485,7 +485,7 @@ def _learn(model: Any, plan: _Plan, progress: Callable[[int, int, float], None] 
         restored = ckpt.state.get("validation") if ckpt is not None else None
         save_best = functools.partial(_save_model, path=run_dir / "best_model.zip", run_meta=plan.run_meta)
         val_env = plan.probe_env
-        if cfg.n_envs > 1:  # validation episodes several at a time, as the training envs run
+        if cfg.n_envs > 1 and cfg.eval_every <= cfg.steps:  # validation episodes several at a time
             n_val = min(cfg.n_envs, cfg.eval_episodes)
             val_env = val_venv = _make_venv(plan, range(n_val), _validation_factory(cfg, plan.env_cfg))
         validation = validation_callback(cfg, val_env, run_dir, save_best, restored)
