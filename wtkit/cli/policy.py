@@ -192,8 +192,10 @@ def eval_policy_command(
     table = Table(
         title=f"{episodes} held-out episodes, perception={result['perception']}, seed={seed}", title_justify="left"
     )
-    for col in ("policy", "success", "95 % interval", "return", "length", "dist. err (m)", "collisions", "target lost"):
-        table.add_column(col, justify="left" if col == "policy" else "right")
+    width = max(len(s["name"]) for s in result["stats"])
+    table.add_column("policy", justify="left", no_wrap=True, min_width=width)  # names in full, other cells wrap
+    for col in ("success", "95 % interval", "return", "length", "dist. err (m)", "collisions", "target lost"):
+        table.add_column(col, justify="right")
     for s in result["stats"]:
         table.add_row(
             s["name"],
