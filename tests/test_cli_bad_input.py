@@ -9,37 +9,14 @@ import cv2
 import numpy as np
 import pytest
 import torch
-from typer.testing import CliRunner
+from cli_checks import never as _never
+from cli_checks import one_error_line as _one_error_line
+from cli_checks import run as _run
 
-from wtkit.cli import app
 from wtkit.cli._app import fail
 from wtkit.errors import ConfigError
 
-runner = CliRunner()
-
 NOT_UTF8 = b"num_images: 3\n# caf\xe9 (latin-1)\n"
-
-
-def _run(*args: str | Path):
-    return runner.invoke(app, [str(a) for a in args])
-
-
-def _one_error_line(result, *needles: str) -> str:
-    """The command refused: exit code 2, no traceback, one ``error:`` line holding every needle."""
-    assert result.exit_code == 2, (result.exit_code, result.output, result.exception)
-    assert "Traceback" not in result.output
-    lines = [ln for ln in result.output.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: "), result.output
-    for needle in needles:
-        assert needle in lines[0], (needle, lines[0])
-    return lines[0]
-
-
-def _never(name: str):
-    def called(*args, **kwargs):
-        raise AssertionError(f"{name} was reached: the bad input should have been refused before the work")
-
-    return called
 
 
 @pytest.fixture(scope="module")

@@ -18,32 +18,16 @@ from pathlib import Path
 
 import gymnasium
 import pytest
+from cli_checks import one_error_line as _one_error_line
+from cli_checks import run as _run
 from test_policy_files import SMALL, _run_folder, _sb3_zip
-from typer.testing import CliRunner
 
 import wtkit.rl.train
-from wtkit.cli import app
 from wtkit.errors import ConfigError
 from wtkit.rl import ENV_ID
 from wtkit.rl.weights import SHIPPED_DETECTOR
 
 ROOT = Path(__file__).resolve().parents[1]
-runner = CliRunner()
-
-
-def _run(*args: str | Path):
-    return runner.invoke(app, [str(a) for a in args])
-
-
-def _one_error_line(result, *needles: str) -> str:
-    """The command refused: exit code 2, no traceback, one ``error:`` line holding every needle."""
-    assert result.exit_code == 2, (result.exit_code, result.output, result.exception)
-    assert "Traceback" not in result.output
-    lines = [ln for ln in result.output.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: "), result.output
-    for needle in needles:
-        assert needle in lines[0], (needle, lines[0])
-    return lines[0]
 
 
 def _snapshot(folder: Path) -> dict[Path, bytes]:

@@ -8,35 +8,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from cli_checks import never as _never
+from cli_checks import one_error_line as _one_error_line
+from cli_checks import run as _run
 
-from wtkit.cli import app
 from wtkit.errors import ConfigError
 from wtkit.viz import video
 from wtkit.viz.video import EpisodeVideo, TurbinePlan, episode_outcome, frame_size, hold_frames, write_video
 
 TINY = {"width": 96, "height": 72, "depth_width": 48, "depth_height": 36, "max_steps": 4}
-runner = CliRunner()
-
-
-def _run(*args: str | Path):
-    return runner.invoke(app, [str(a) for a in args])
-
-
-def _one_error_line(result, *needles: str) -> str:
-    assert result.exit_code == 2, (result.exit_code, result.output, result.exception)
-    lines = [ln for ln in result.output.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: "), result.output
-    for needle in needles:
-        assert needle in lines[0], (needle, lines[0])
-    return lines[0]
-
-
-def _never(name: str):
-    def called(*args, **kwargs):
-        raise AssertionError(f"{name} was reached: the bad input should have been refused before the work")
-
-    return called
 
 
 def _mp4_frames(path: Path) -> list[np.ndarray]:
