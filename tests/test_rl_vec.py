@@ -41,18 +41,23 @@ def _roll(venv, actions):
     return out
 
 
-ACTIONS = [[0, 2, 4], [0, 0, 3], [4, 5, 6], [0, 1, 0], [2, 0, 0], [0, 0, 0], [3, 4, 0], [0, 0, 5], [0, 6, 0], [1, 0, 2]]
-
-
-def test_oracle_batched_vec_env_equals_dummy_vec_env_exactly():
-    a = _roll(DummyVecEnv([_factory("oracle")] * 3), ACTIONS)
-    b = _roll(BatchedPerceptionVecEnv([_factory("oracle")] * 3), ACTIONS)
+def _assert_same_steps(a, b):
+    """Two rollouts of :func:`_roll` are identical: observations, rewards, dones, boxes, edges, distances."""
     np.testing.assert_array_equal(a[0], b[0])
     for (oa, ra, da, ia), (ob, rb, db, ib) in zip(a[1:], b[1:], strict=True):
         np.testing.assert_array_equal(oa, ob)
         np.testing.assert_array_equal(ra, rb)
         np.testing.assert_array_equal(da, db)
         assert ia == ib
+
+
+ACTIONS = [[0, 2, 4], [0, 0, 3], [4, 5, 6], [0, 1, 0], [2, 0, 0], [0, 0, 0], [3, 4, 0], [0, 0, 5], [0, 6, 0], [1, 0, 2]]
+
+
+def test_oracle_batched_vec_env_equals_dummy_vec_env_exactly():
+    a = _roll(DummyVecEnv([_factory("oracle")] * 3), ACTIONS)
+    b = _roll(BatchedPerceptionVecEnv([_factory("oracle")] * 3), ACTIONS)
+    _assert_same_steps(a, b)
 
 
 def test_yolo_batched_vec_env_matches_one_frame_at_a_time(detector):
@@ -120,12 +125,7 @@ def test_grouped_vec_env_equals_one_batched_group():
     assert grouped.env_method("seek_episode", 900, 4, indices=[2]) == [None]
     assert grouped.get_attr("next_episode") == [None, None, (900, 4)]
     b = _roll(grouped, ACTIONS)
-    np.testing.assert_array_equal(a[0], b[0])
-    for (oa, ra, da, ia), (ob, rb, db, ib) in zip(a[1:], b[1:], strict=True):
-        np.testing.assert_array_equal(oa, ob)
-        np.testing.assert_array_equal(ra, rb)
-        np.testing.assert_array_equal(da, db)
-        assert ia == ib
+    _assert_same_steps(a, b)
 
 
 def test_vec_episodes_are_the_sequential_episodes():

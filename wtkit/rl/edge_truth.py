@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from wtkit.sim.camera import CameraParams
+from wtkit.sim.camera import CameraParams, linear_depth
 
 Line = tuple[float, float, float, float]
 
@@ -298,8 +298,7 @@ def frame_truth(
     h, w = camera.height, camera.width
     seg = np.asarray(seg_raw, dtype=np.int32).reshape(h, w)
     zbuf = np.asarray(zbuf, dtype=np.float32).reshape(h, w)
-    n, f = camera.near, camera.far
-    depth = np.where(seg >= 0, f * n / (f - (f - n) * zbuf), np.inf).astype(np.float32)
+    depth = np.where(seg >= 0, linear_depth(zbuf, camera.near, camera.far), np.inf).astype(np.float32)
     rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy()
     info = sim.turbines[turbine]
     blade_ids = tuple(int(info.body_ids[name]) for name in BLADE_PARTS)

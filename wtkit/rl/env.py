@@ -269,15 +269,14 @@ class TurbineInspectionEnv(gymnasium.Env):
         Only the bare pybullet render is needed (no sky, haze, effects or amodal labels).
         """
         from wtkit.sim.background import ground_depth
+        from wtkit.sim.camera import linear_depth
 
         _, _, _, zbuf, seg_raw = self._sim.camera_image(cam, shadow=False)
         h, w = cam.height, cam.width
         seg_raw = np.asarray(seg_raw, dtype=np.int32).reshape(h, w)
         zbuf = np.asarray(zbuf, dtype=np.float32).reshape(h, w)
         depth = ground_depth(cam)
-        n, f = cam.near, cam.far
-        zlin = (f * n / (f - (f - n) * zbuf)).astype(np.float32)
-        np.copyto(depth, zlin, where=seg_raw >= 0)
+        np.copyto(depth, linear_depth(zbuf, cam.near, cam.far).astype(np.float32), where=seg_raw >= 0)
         blade_ids = np.full((h, w), -1, dtype=np.int8)
         for k, body in enumerate(self._rotor_bodies[1:]):
             blade_ids[seg_raw == body] = k

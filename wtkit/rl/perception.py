@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -118,31 +119,30 @@ def closest_in_box(depth: np.ndarray, box: Box, far_m: float) -> float | None:
     return None if value >= far_m else value
 
 
-def _layer_at(layer: np.ndarray, x: float, y: float) -> int:
-    """Layer value (0/1) at a point, -1 outside the image."""
-    h, w = layer.shape
-    xi, yi = int(round(x)), int(round(y))
-    if 0 <= xi < w and 0 <= yi < h:
-        return int(layer[yi, xi])
-    return -1
+def _side_votes(image: np.ndarray, line: Any, probe: float, vote: Callable[[float, float], int]) -> int:
+    """Which side of a segment ``vote`` prefers: +1 the left normal (-dy, dx), -1 the other, 0 neither.
 
-
-def _silhouette_side(layer: np.ndarray, line: np.ndarray, probe: float) -> int:
-    """Which side of the segment the near layer is on: +1 the left normal (-dy, dx), -1 the other, 0 neither.
-
-    Checked at 3 points along the segment, ``probe`` pixels either side; a side needs 2 votes.
+    ``vote(a, b)`` compares the image values ``probe`` pixels either side (a on the left normal) at 3
+    points along the segment, and returns +1, -1 or 0; points whose probes leave the image do not
+    vote; a side needs 2 votes.
     """
+    h, w = image.shape
     x1, y1, x2, y2 = (float(v) for v in line)
     length = math.hypot(x2 - x1, y2 - y1)
     nx, ny = -(y2 - y1) / length, (x2 - x1) / length
     votes = 0
     for t in (0.25, 0.5, 0.75):
         px, py = x1 + t * (x2 - x1), y1 + t * (y2 - y1)
-        a = _layer_at(layer, px + probe * nx, py + probe * ny)
-        b = _layer_at(layer, px - probe * nx, py - probe * ny)
-        if a >= 0 and b >= 0 and a != b:
-            votes += 1 if a > b else -1
+        ax, ay = int(round(px + probe * nx)), int(round(py + probe * ny))
+        bx, by = int(round(px - probe * nx)), int(round(py - probe * ny))
+        if 0 <= ax < w and 0 <= ay < h and 0 <= bx < w and 0 <= by < h:
+            votes += vote(float(image[ay, ax]), float(image[by, bx]))
     return 1 if votes >= 2 else -1 if votes <= -2 else 0
+
+
+def _silhouette_side(layer: np.ndarray, line: Any, probe: float) -> int:
+    """Which side of the segment the near layer (1) is on and the rest (0) is not (see :func:`_side_votes`)."""
+    return _side_votes(layer, line, probe, lambda a, b: 0 if a == b else (1 if a > b else -1))
 
 
 def edge_kind(line: Line, side: int, hub_xy: tuple[float, float], radial_tol_deg: float = 0.0) -> str:
@@ -188,13 +188,19 @@ def edge_kind(line: Line, side: int, hub_xy: tuple[float, float], radial_tol_deg
 
 def _silhouette_lines(layer: np.ndarray, cfg: EdgeConfig, region: np.ndarray | None) -> np.ndarray:
     """Hough segments (n, 4) of the edges of a 0/1 depth layer, only edge pixels inside ``region``."""
-    h, w = layer.shape
     image = layer * np.uint8(255)
     if cfg.blur_ksize > 1:
         image = cv2.GaussianBlur(image, (cfg.blur_ksize, cfg.blur_ksize), 0)
     edges = cv2.Canny(image, cfg.canny_low, cfg.canny_high)
     if region is not None:
         edges[~region] = 0
+    return _hough_segments(edges, cfg)
+
+
+def _hough_segments(edges: np.ndarray, cfg: EdgeConfig) -> np.ndarray:
+    """``cv2.HoughLinesP`` segments (n, 4) of an edge image with ``cfg``'s parameters (lengths and
+    gaps as fractions of the image width)."""
+    w = edges.shape[1]
     lines = cv2.HoughLinesP(
         edges,
         rho=1,
@@ -204,6 +210,34 @@ def _silhouette_lines(layer: np.ndarray, cfg: EdgeConfig, region: np.ndarray | N
         maxLineGap=max(1.0, cfg.max_gap_frac * w),
     )
     return np.zeros((0, 4), np.int32) if lines is None else np.asarray(lines).reshape(-1, 4)
+
+
+def _longest_kept(
+    lines: np.ndarray,
+    side_of: Callable[[np.ndarray], int],
+    cfg: EdgeConfig,
+    hub_xy: tuple[float, float] | None,
+    best: np.ndarray | None = None,
+    best_len: float = 0.0,
+    reject_deg: float = 0.0,
+) -> tuple[np.ndarray | None, float]:
+    """The longest of ``lines`` (or the ``best`` so far) that is a silhouette (``side_of`` != 0), not
+    within ``reject_deg`` of vertical and, with a hub and ``cfg.leading_only``, a leading edge
+    (:func:`edge_kind`); returns it and its length."""
+    sin_reject = math.sin(math.radians(reject_deg))
+    for line in lines:
+        x1, y1, x2, y2 = (float(v) for v in line)
+        length = math.hypot(x2 - x1, y2 - y1)
+        if length <= best_len or (sin_reject > 0 and abs(x2 - x1) <= length * sin_reject):
+            continue
+        side = side_of(line)
+        if side == 0:
+            continue
+        if hub_xy is not None and cfg.leading_only:
+            if edge_kind((x1, y1, x2, y2), side, hub_xy, cfg.radial_tol_deg) != "leading":
+                continue
+        best, best_len = line, length
+    return best, best_len
 
 
 def detect_leading_edge(
@@ -246,21 +280,13 @@ def detect_leading_edge(
         return None
     margin = max(cfg.layer_margin_m, cfg.layer_margin_frac * near)
     layer = (depth < near + margin).astype(np.uint8)
-    best: np.ndarray | None = None
-    best_len = 0.0
-    sin_reject = math.sin(math.radians(cfg.reject_vertical_deg))
-    for line in _silhouette_lines(layer, cfg, None):
-        x1, y1, x2, y2 = (float(v) for v in line)
-        length = math.hypot(x2 - x1, y2 - y1)
-        if length <= best_len or (sin_reject > 0 and abs(x2 - x1) <= length * sin_reject):
-            continue
-        side = _silhouette_side(layer, line, cfg.side_probe_px)
-        if side == 0:
-            continue
-        if hub_xy is not None and cfg.leading_only:
-            if edge_kind((x1, y1, x2, y2), side, hub_xy, cfg.radial_tol_deg) != "leading":
-                continue
-        best, best_len = line, length
+    best, _ = _longest_kept(
+        _silhouette_lines(layer, cfg, None),
+        lambda ln: _silhouette_side(layer, ln, cfg.side_probe_px),
+        cfg,
+        hub_xy,
+        reject_deg=cfg.reject_vertical_deg,  # the authors' filter belongs to the near-layer search
+    )
     return None if best is None else _left_first(best)
 
 
@@ -285,57 +311,33 @@ def occluding_edges(depth: np.ndarray, jump_m: float, jump_frac: float) -> np.nd
     return (jump > np.maximum(np.float32(jump_m), np.float32(jump_frac) * d)).astype(np.uint8) * np.uint8(255)
 
 
-def _depth_side(depth: np.ndarray, line: np.ndarray, probe: float, jump_m: float, jump_frac: float) -> int:
-    """Which side of a segment is nearer across a depth step: +1 the left normal (-dy, dx), -1 the
-    other, 0 no step (checked at 3 points along it, ``probe`` pixels either side; 2 votes needed)."""
-    h, w = depth.shape
-    x1, y1, x2, y2 = (float(v) for v in line)
-    length = math.hypot(x2 - x1, y2 - y1)
-    nx, ny = -(y2 - y1) / length, (x2 - x1) / length
-    votes = 0
-    for t in (0.25, 0.5, 0.75):
-        px, py = x1 + t * (x2 - x1), y1 + t * (y2 - y1)
-        pa = int(round(px + probe * nx)), int(round(py + probe * ny))
-        pb = int(round(px - probe * nx)), int(round(py - probe * ny))
-        if not (0 <= pa[0] < w and 0 <= pa[1] < h and 0 <= pb[0] < w and 0 <= pb[1] < h):
-            continue
-        a, b = float(depth[pa[1], pa[0]]), float(depth[pb[1], pb[0]])
+def _depth_side(depth: np.ndarray, line: Any, probe: float, jump_m: float, jump_frac: float) -> int:
+    """Which side of a segment is nearer across a depth step of more than max(``jump_m``,
+    ``jump_frac`` x depth) (see :func:`_side_votes`)."""
+
+    def vote(a: float, b: float) -> int:
         if abs(a - b) > max(jump_m, jump_frac * min(a, b)):
-            votes += 1 if a < b else -1
-    return 1 if votes >= 2 else -1 if votes <= -2 else 0
+            return 1 if a < b else -1
+        return 0
+
+    return _side_votes(depth, line, probe, vote)
 
 
 def _longest_blade_edge(
     depth: np.ndarray, cfg: EdgeConfig, regions: list[np.ndarray], hub_xy: tuple[float, float] | None
 ) -> Line | None:
     """The longest leading-edge segment of the occluding outlines inside the blade ``regions``."""
-    h, w = depth.shape
     outline = occluding_edges(depth, cfg.jump_m, cfg.jump_frac)
+
+    def side_of(line: np.ndarray) -> int:
+        return _depth_side(depth, line, cfg.side_probe_px, cfg.jump_m, cfg.jump_frac)
+
     best: np.ndarray | None = None
     best_len = 0.0
     for region in regions:
         edges = outline.copy()
         edges[~np.asarray(region, dtype=bool)] = 0
-        lines = cv2.HoughLinesP(
-            edges,
-            rho=1,
-            theta=math.pi / 180.0,
-            threshold=cfg.hough_threshold,
-            minLineLength=max(2.0, cfg.min_line_frac * w),
-            maxLineGap=max(1.0, cfg.max_gap_frac * w),
-        )
-        for line in [] if lines is None else np.asarray(lines).reshape(-1, 4):
-            x1, y1, x2, y2 = (float(v) for v in line)
-            length = math.hypot(x2 - x1, y2 - y1)
-            if length <= best_len:
-                continue
-            side = _depth_side(depth, line, cfg.side_probe_px, cfg.jump_m, cfg.jump_frac)
-            if side == 0:
-                continue
-            if hub_xy is not None and cfg.leading_only:
-                if edge_kind((x1, y1, x2, y2), side, hub_xy, cfg.radial_tol_deg) != "leading":
-                    continue
-            best, best_len = line, length
+        best, best_len = _longest_kept(_hough_segments(edges, cfg), side_of, cfg, hub_xy, best, best_len)
     return None if best is None else _left_first(best)
 
 

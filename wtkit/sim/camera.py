@@ -132,6 +132,12 @@ class CameraParams:
         return comps[0], comps[1], comps[2], fwd
 
 
+def linear_depth(zbuf: np.ndarray, near: float, far: float) -> np.ndarray:
+    """Planar depth in metres of a pybullet depth buffer (values in [0, 1]) with clip planes ``near``
+    and ``far`` (float32 for a float32 buffer)."""
+    return far * near / (far - (far - near) * np.asarray(zbuf))
+
+
 def sphere_in_view(cam: CameraParams, centre: np.ndarray, radius: float) -> bool:
     """False when a sphere (world centre, radius in m) lies fully outside the view frustum (conservative)."""
     rel = np.asarray(centre, dtype=np.float64) - np.asarray(cam.position)
