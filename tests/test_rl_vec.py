@@ -11,7 +11,7 @@ import wtkit.rl  # noqa: F401  (registers the env)
 from wtkit.rl import ENV_ID
 from wtkit.rl.baselines import ScriptedPolicy
 from wtkit.rl.evaluate import run_episodes
-from wtkit.rl.vec import BatchedPerceptionVecEnv, run_episodes_batched
+from wtkit.rl.vec import BatchedPerceptionVecEnv
 
 SMALL = {"width": 160, "height": 120, "depth_width": 80, "depth_height": 60, "max_steps": 8}
 WEIGHTS = "weights/wtkit-yolov5s-turbine.pt"
@@ -90,27 +90,6 @@ def test_prepare_step_then_another_action_is_refused():
     with pytest.raises(RuntimeError, match="actions must agree"):
         env.step(2)
     env.close()
-
-
-def test_lockstep_episodes_equal_sequential_episodes():
-    cfg = gymnasium.make(ENV_ID, perception="oracle", config=SMALL).unwrapped.cfg
-
-    def scripted():
-        return ScriptedPolicy(cfg.width, cfg.height, cfg.fov_deg, cfg.step_m, cfg.yaw_step_deg, cfg.max_depth_m)
-
-    single = gymnasium.make(ENV_ID, perception="oracle", config=SMALL)
-    expected = run_episodes(single, scripted(), 5, seed=0, seed_base=900)
-    envs = [gymnasium.make(ENV_ID, perception="oracle", config=SMALL) for _ in range(2)]
-    got: dict[int, tuple[float, int, list]] = {}
-
-    def on_episode(k, infos, ret):
-        got[k] = (ret, len(infos) - 1, [i["position"].tolist() for i in infos])
-
-    run_episodes_batched(envs, [scripted(), scripted()], 5, 900, on_episode=on_episode)
-    assert sorted(got) == list(range(5))
-    for k, r in enumerate(expected):
-        ret, length, traj = got[k]
-        assert ret == r.ret and length == r.length and traj == r.trajectory
 
 
 def test_grouped_vec_env_equals_one_batched_group():

@@ -44,7 +44,7 @@ from wtkit.rl.checkpoint import (
 )
 from wtkit.rl.config import load_env_config
 from wtkit.rl.validation import validation_callback
-from wtkit.rl.vec import env_workers
+from wtkit.rl.vec import env_workers, grouped_inspection_envs
 from wtkit.rl.weights import check_detector, detector_weights
 
 log = logging.getLogger(__name__)
@@ -442,7 +442,7 @@ def sb3_schedule(train_freq: int, gradient_steps: int, n_envs: int) -> tuple[int
     return freq, max(1, round(gradient_steps * freq * n_envs / train_freq))
 
 
-def _make_venv(plan: _Plan, ranks: range | None = None, factory: Callable[..., Any] | None = None) -> Any:
+def _make_venv(plan: _Plan) -> Any:
     """The run's training environments: in this process for one, else in worker processes that
     batch their environments' perception (:class:`~wtkit.rl.vec.GroupedVecEnv`)."""
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -450,10 +450,7 @@ def _make_venv(plan: _Plan, ranks: range | None = None, factory: Callable[..., A
     from wtkit.rl.vec import GroupedVecEnv
 
     cfg = plan.cfg
-    ranks = range(cfg.n_envs) if ranks is None else ranks
-    factories = [
-        factory(i) if factory is not None else _env_factory(i, cfg, plan.env_cfg, plan.run_dir) for i in ranks
-    ]
+    factories = [_env_factory(i, cfg, plan.env_cfg, plan.run_dir) for i in range(cfg.n_envs)]
     if len(factories) == 1:
         return DummyVecEnv(factories)
     make_detector = None
@@ -462,16 +459,6 @@ def _make_venv(plan: _Plan, ranks: range | None = None, factory: Callable[..., A
 
         make_detector = functools.partial(_make_detector, cfg.weights, plan.env_cfg)
     return GroupedVecEnv(factories, env_workers(len(factories)), make_detector, threads=1)
-
-
-def _validation_factory(cfg: TrainConfig, env_cfg: Any) -> Callable[[int], Callable[..., Any]]:
-    """Factories of the validation environments (no recorder, no monitor)."""
-    from wtkit.rl.vec import inspection_env
-
-    def factory(rank: int) -> Callable[..., Any]:
-        return functools.partial(inspection_env, perception=cfg.perception, weights=cfg.weights, config=env_cfg)
-
-    return factory
 
 
 def _learn(model: Any, plan: _Plan, progress: Callable[[int, int, float], None] | None) -> float:
@@ -487,7 +474,7 @@ def _learn(model: Any, plan: _Plan, progress: Callable[[int, int, float], None] 
         val_env = plan.probe_env
         if cfg.n_envs > 1 and cfg.eval_every <= cfg.steps:  # validation episodes several at a time
             n_val = min(cfg.n_envs, cfg.eval_episodes)
-            val_env = val_venv = _make_venv(plan, range(n_val), _validation_factory(cfg, plan.env_cfg))
+            val_env = val_venv = grouped_inspection_envs(n_val, cfg.perception, cfg.weights, plan.env_cfg)
         validation = validation_callback(cfg, val_env, run_dir, save_best, restored)
     callbacks = [validation] if validation is not None else []
     if progress is not None:

@@ -12,8 +12,8 @@ on the batch size (boxes agree within about 1e-4 px; ``tests/test_rl_vec.py``).
 
 - :class:`BatchedPerceptionVecEnv`: a stable-baselines3 ``DummyVecEnv`` for training.
 - :class:`GroupedVecEnv`: such groups of environments in worker processes, one per core.
-- :func:`run_episodes_batched`: evaluation or validation episodes flown by several environments in
-  lockstep; episode ``k`` of the stream is the same episode whichever environment flies it.
+- :func:`run_vec_episodes`: evaluation or validation episodes flown by the environments of a vector
+  env; episode ``k`` of the stream is the same episode whichever environment flies it.
 """
 
 from __future__ import annotations
@@ -58,69 +58,6 @@ class BatchedPerceptionVecEnv(DummyVecEnv):
     def step_wait(self) -> Any:
         _perceive_batch(self.envs, self.actions, self.detector, self.threads)
         return super().step_wait()
-
-
-def run_episodes_batched(
-    envs: Sequence[Any],
-    policy: Callable[[np.ndarray], int] | Sequence[Callable[[np.ndarray], int]],
-    episodes: int,
-    stream: int,
-    detector: Any = None,
-    threads: int = 0,
-    on_episode: Callable[[int, list[dict[str, Any]], float], None] | None = None,
-) -> None:
-    """Fly episodes ``0 .. episodes-1`` of seed stream ``stream`` with ``policy``, the environments in
-    lockstep (env ``j`` flies episodes j, j + n, j + 2n, ... of the stream).
-
-    Args:
-        envs: environments of the same configuration (``len(envs)`` >= 1); with yolo perception they
-            share ``detector``.
-        policy: observation -> action, or one such per environment for policies that keep state
-            between the steps of an episode (the scripted controller); a stateless policy (the
-            greedy DQN) can be shared.
-        episodes: how many episodes.
-        stream: the seed stream (``reset`` after ``seek_episode(stream, k)`` starts episode k).
-        detector, threads: the shared detector (None: the first env's) and its torch threads.
-        on_episode: called as each episode ends with (k, infos, return): ``infos`` are the reset
-            info followed by every step's info.
-    """
-    if not envs:
-        raise ValueError("run_episodes_batched: no environments")
-    if detector is None:
-        detector = envs[0].unwrapped.detector
-    n = len(envs)
-    policies = list(policy) if isinstance(policy, Sequence) else [policy] * n
-    if len(policies) != n:
-        raise ValueError(f"run_episodes_batched: {len(policies)} policies for {n} environments")
-    state: list[dict[str, Any] | None] = [None] * n
-    next_k = 0
-
-    def start(j: int) -> None:
-        nonlocal next_k
-        if next_k >= episodes:
-            state[j] = None
-            return
-        envs[j].unwrapped.seek_episode(stream, next_k)
-        obs, info = envs[j].reset()
-        state[j] = {"k": next_k, "obs": obs, "infos": [info], "ret": 0.0}
-        next_k += 1
-
-    for j in range(n):
-        start(j)
-    while any(s is not None for s in state):
-        active = [j for j in range(n) if state[j] is not None]
-        actions = [int(policies[j](state[j]["obs"])) for j in active]  # type: ignore[index]
-        _perceive_batch([envs[j] for j in active], actions, detector, threads)
-        for j, a in zip(active, actions, strict=True):
-            s = state[j]
-            assert s is not None
-            obs, r, terminated, truncated, info = envs[j].step(a)
-            s["obs"], s["ret"] = obs, s["ret"] + float(r)
-            s["infos"].append(info)
-            if terminated or truncated:
-                if on_episode is not None:
-                    on_episode(s["k"], s["infos"], s["ret"])
-                start(j)
 
 
 def _group_worker(remote: Any, parent_remote: Any, payload: Any) -> None:
