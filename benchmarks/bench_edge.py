@@ -12,13 +12,13 @@ scored frames (or ``--max-episodes``).
 
 A line is on a leading edge when at least ``--min-coverage`` (0.8) of its samples lie within
 ``--tol-px`` (6 px at 320x240) of one blade's visible true leading edge and its angle to it is
-within ``--tol-deg`` (6 degrees); see :class:`wtkit.rl.edge_truth.EdgeScore` for the other kinds.
+within ``--tol-deg`` (6 degrees); see :class:`wtkit.rl.edge_score.EdgeScore` for the other kinds.
 The result holds, per mode: the summary at those settings, the share on a leading edge for a grid
 of other tolerances and coverages, histograms of the distance (median over the line's samples),
 the largest sample distance, the coverage and the angle, the same summary for operating and
 feathered rotors and by distance, and how many frames were missing (split by whether the rotor
-was detected). ``perception_sha256`` identifies the perception code measured; ``git`` the commit
-and whether ``wtkit/rl/perception.py``, ``env.py`` or ``config.py`` differ from it.
+was detected). ``perception_sha256`` identifies the perception code measured (the modules of
+:data:`PERCEPTION_FILES`); ``git`` the commit and whether those, ``env.py`` or ``config.py`` differ from it.
 
 ``--save-examples DIR`` writes a few PNGs per mode (bare pybullet render, 2x): true leading
 edges green, true trailing edges magenta, the reported edge red (under them); tower hits first.
@@ -53,6 +53,13 @@ RANGE_BINS_M = (0.0, 20.0, 30.0, 45.0)
 COVERAGE_GRID = (0.5, 0.7, 0.8, 0.9, 1.0)
 COVERAGE_BINS = (0.0, 0.2, 0.4, 0.6, 0.8, 0.9, 1.0, 1.01)
 FEATHERED_DEG = 45.0
+#: The perception code measured (hashed in ``perception_sha256``).
+PERCEPTION_FILES = (
+    "wtkit/rl/perception.py",
+    "wtkit/rl/leading_edge.py",
+    "wtkit/rl/tracker.py",
+    "wtkit/rl/sensing.py",
+)
 
 
 def _histogram(values: list[float], bins: tuple[float, ...]) -> dict[str, int]:
@@ -79,7 +86,7 @@ def _clean(x: object) -> object:
 def _summary(scores: list, missing: int, tol_px: float, tol_deg: float, min_coverage: float) -> dict:
     from dataclasses import asdict
 
-    from wtkit.rl.edge_truth import summarise_scores
+    from wtkit.rl.edge_score import summarise_scores
 
     return asdict(summarise_scores(scores, missing, tol_px, tol_deg, min_coverage))
 
@@ -122,7 +129,8 @@ def run_mode(
 
     import wtkit.rl  # noqa: F401  (registers the env)
     from wtkit.rl.baselines import ScriptedPolicy
-    from wtkit.rl.edge_truth import env_truth, score_edge
+    from wtkit.rl.edge_score import score_edge
+    from wtkit.rl.edge_truth import env_truth
     from wtkit.rl.evaluate import EVAL_SEED_BASE
 
     env = gymnasium.make(
@@ -233,7 +241,10 @@ def _quantile_list(values: list[float]) -> list[float]:
 
 
 def _perception_sha() -> str:
-    return hashlib.sha256((ROOT / "wtkit" / "rl" / "perception.py").read_bytes()).hexdigest()[:16]
+    h = hashlib.sha256()
+    for name in PERCEPTION_FILES:
+        h.update((ROOT / name).read_bytes())
+    return h.hexdigest()[:16]
 
 
 def _git_state() -> dict:
@@ -245,7 +256,7 @@ def _git_state() -> dict:
         head = git("rev-parse", "--short", "HEAD")
         if head.returncode != 0:
             return {"commit": None, "perception_modified": None}
-        diff = git("diff", "--quiet", "HEAD", "--", "wtkit/rl/perception.py", "wtkit/rl/env.py", "wtkit/rl/config.py")
+        diff = git("diff", "--quiet", "HEAD", "--", *PERCEPTION_FILES, "wtkit/rl/env.py", "wtkit/rl/config.py")
         return {"commit": head.stdout.strip(), "perception_modified": diff.returncode != 0}
     except OSError:
         return {"commit": None, "perception_modified": None}
@@ -290,7 +301,7 @@ def main() -> None:
             "pixel_offset": args.pixel_offset,
             "policy": "scripted",
             "selection": "observed frames with info['distance_m'] <= edge.max_distance_m",
-            "kinds": "leading_edge | tower | trailing_edge | blade | other (wtkit.rl.edge_truth.EdgeScore)",
+            "kinds": "leading_edge | tower | trailing_edge | blade | other (wtkit.rl.edge_score.EdgeScore)",
         },
     }
     example_dir = Path(args.save_examples) if args.save_examples else None

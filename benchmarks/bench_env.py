@@ -68,8 +68,8 @@ def phase(
     torch.set_num_threads(threads)
     import wtkit.rl  # noqa: F401
     import wtkit.rl.perception as perc
-    from wtkit.rl.drone import Drone
     from wtkit.sim import Simulator
+    from wtkit.sim.drone import Drone
 
     note = None
     if perception == "yolo" and weights is None:

@@ -31,14 +31,15 @@ import torch
 from _results import write_results  # paths relative to the repository
 from bench_detect import timed_interleaved  # the round-robin timer (this folder is on sys.path)
 
-from wtkit.data.dataset import YoloDataset, make_loader
 from wtkit.data.yolo import list_images, load_data_yaml
-from wtkit.detect.hyp import Hyp
-from wtkit.detect.loss import YoloLoss
 from wtkit.detect.model import YOLOv5
-from wtkit.detect.optim import build_optimizer
-from wtkit.detect.train import CLIP_NORM, frozen_prefixes, set_train_mode
 from wtkit.detect.weights import freeze
+from wtkit.training.dataset import YoloDataset, make_loader
+from wtkit.training.engine import CLIP_NORM
+from wtkit.training.hyp import Hyp
+from wtkit.training.loss import YoloLoss
+from wtkit.training.optim import build_optimizer
+from wtkit.training.setup import frozen_prefixes, set_train_mode
 
 REFERENCE_S_PER_ITER = {"320_freeze10": 0.897, "320_freeze0": 1.454}  # median of the reference's runs
 

@@ -3,7 +3,7 @@
 Writes ``benchmarks/results/train_cuda.json``. Renders a dataset with ``gen-data`` (``--num-images``,
 640x480, all CPU cores), then trains YOLOv5s from the shipped detector (same classes, so no download)
 for ``--epochs`` epochs twice, frozen backbone and everything trainable, through the same
-``train_detector`` call as the command (AMP and the CUDA data path included). Reported per run:
+``wtkit.training.train`` call as the command (AMP and the CUDA data path included). Reported per run:
 the trainer's own training images/s per epoch (``time/train_img_per_s``, validation excluded), the
 median over the epochs after the first (cuDNN autotuning and worker start-up fall in epoch 1), the
 wall time and the peak CUDA memory. The CPU path (``--device cpu``) exists for checking this script
@@ -43,13 +43,13 @@ def _dataset(tmp: Path, num_images: int, workers: int) -> Path:
 def _run(data: Path, tmp: Path, freeze: int, args: argparse.Namespace) -> dict:
     import torch
 
-    from wtkit.detect.train import TrainConfig, train_detector
+    from wtkit.training import TrainConfig, train
 
     cuda = args.device.startswith("cuda")
     if cuda:
         torch.cuda.reset_peak_memory_stats()
     t0 = time.perf_counter()
-    result = train_detector(
+    result = train(
         TrainConfig(
             data=str(data),
             weights=str(args.weights),

@@ -41,7 +41,7 @@ def _venv(design: str, weights: str) -> tuple[object, int]:
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from wtkit.rl.config import EnvConfig
-    from wtkit.rl.env import make_detector
+    from wtkit.rl.sensing import make_detector
     from wtkit.rl.vec import BatchedPerceptionVecEnv, GroupedVecEnv, inspection_env
 
     cfg = EnvConfig()

@@ -102,7 +102,8 @@ def test_train_detector_removes_stale_temps_of_its_run_folder(tmp_path) -> None:
     import cv2
     import numpy as np
 
-    from wtkit.detect.train import TrainConfig, _Trainer
+    from wtkit.training.config import TrainConfig
+    from wtkit.training.engine import _Trainer
 
     for i in range(4):
         img = tmp_path / "ds" / "images" / "train" / f"{i}.jpg"
@@ -145,3 +146,28 @@ def test_train_policy_removes_stale_temps_of_its_run_folder(tmp_path, monkeypatc
     with pytest.raises(Stop):
         train_policy(TrainConfig(steps=10, perception="oracle", project=str(tmp_path / "runs"), name="p"))
     assert cleaned == [[stale]] and not stale.exists()
+
+
+def test_next_run_dir_numbers_after_existing_runs(tmp_path):
+    from wtkit.fsio import next_run_dir
+
+    assert next_run_dir(tmp_path, "exp") == tmp_path / "exp"
+    (tmp_path / "exp").mkdir()
+    assert next_run_dir(tmp_path, "exp") == tmp_path / "exp2"
+    assert next_run_dir(tmp_path, "exp", exist_ok=True) == tmp_path / "exp"
+    (tmp_path / "exp2").mkdir()
+    (tmp_path / "exp4").mkdir()
+    assert next_run_dir(tmp_path, "exp") == tmp_path / "exp3"
+    assert not (tmp_path / "exp3").exists()  # nothing is created
+
+
+def test_check_run_name_refuses_paths(tmp_path):
+    import pytest
+
+    from wtkit.errors import ConfigError
+    from wtkit.fsio import check_run_name
+
+    assert check_run_name("a.b-c_1") == "a.b-c_1"
+    for bad in ("..", ".", "a/b", "", "x y"):
+        with pytest.raises(ConfigError, match="name:"):
+            check_run_name(bad)

@@ -30,7 +30,7 @@ def test_shipped_yaml_loads(name):
 
         assert load_scene_config(path) != load_scene_config(None)
     elif kind == "hyp":
-        from wtkit.detect.hyp import load_hyp
+        from wtkit.training.hyp import load_hyp
 
         assert load_hyp(path) != load_hyp(None)
     elif kind == "env":

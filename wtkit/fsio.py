@@ -154,6 +154,36 @@ def check_writable(path: str | os.PathLike, *, is_dir: bool, field: str) -> Path
     return path
 
 
+_RUN_NAME = re.compile(r"[\w.-]+")
+
+
+def check_run_name(name: str, field: str = "name") -> str:
+    """``name`` when it is one plain folder name (letters, digits, ``_``, ``-``, ``.``; not ``.``/``..``).
+
+    Raises:
+        ConfigError: a path, an empty name or a name like ``..``.
+    """
+    from wtkit.errors import ConfigError
+
+    if not _RUN_NAME.fullmatch(name) or name in (".", ".."):
+        raise ConfigError(
+            f"{field}: {name!r} (expected letters, digits, '_', '-' or '.', not a folder name like '..')"
+        )
+    return name
+
+
+def next_run_dir(project: str | os.PathLike, name: str = "exp", exist_ok: bool = False) -> Path:
+    """The run folder ``project/name``; when it exists (and not ``exist_ok``), the first free of
+    ``project/name2``, ``name3``, …  Nothing is created."""
+    base = Path(project) / name
+    if exist_ok or not base.exists():
+        return base
+    n = 2
+    while (Path(project) / f"{name}{n}").exists():
+        n += 1
+    return Path(project) / f"{name}{n}"
+
+
 def is_temp_file(path: Path) -> bool:
     """True for the temporary files this module creates (to clean them up after a kill)."""
     return path.name.startswith(".") and path.name.endswith(".tmp")

@@ -1,4 +1,6 @@
-"""`wtkit eval --map`: COCO and YOLOv5 mAP of a detector or a predictions file on a dataset split."""
+"""`wtkit eval`: `--map`, COCO and YOLOv5 mAP of a detector or a predictions file on a dataset split;
+`--policy`, a DQN policy against other policies and baselines on held-out episodes.
+"""
 
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ from wtkit.errors import ConfigError
 if TYPE_CHECKING:
     from wtkit.eval.metrics import EvalResult
     from wtkit.eval.run import MapEvalConfig
+    from wtkit.rl.evaluate import EvalConfig, PolicyEvalReport
 
 
 @app.command("eval")
@@ -150,24 +153,28 @@ def eval_command(
         if path is not None:  # refused now, not after the inference or the episodes
             check_writable(path, is_dir=is_dir, field=option)
     if policy is not None:
-        from wtkit.cli.policy import eval_policy_command
+        from wtkit.rl.evaluate import EvalConfig
 
-        eval_policy_command(
-            policy,
-            episodes,
-            perception,
-            weights,
-            seed,
-            constant_policy,
+        if perception is not None and perception not in ("oracle", "yolo"):
+            raise typer.BadParameter(f"expected oracle or yolo, got {perception!r}", param_hint="--perception")
+        _run_policy(
+            EvalConfig(
+                policy=str(policy),
+                episodes=episodes,
+                perception=perception,
+                weights=weights,
+                seed=seed,
+                constant_policy=str(constant_policy) if constant_policy else None,
+                compare_policies=tuple(str(q) for q in compare_policy or ()),
+                ensemble=ensemble,
+                device="cpu" if device == "auto" else _resolved_device(device),
+                video_dir=str(video) if video is not None else None,
+                video_episodes=video_episodes,
+                video_format=video_format,
+                n_envs=n_envs,
+            ),
             json_out,
             plots,
-            device,
-            compare_policy or [],
-            ensemble,
-            video=video,
-            video_episodes=video_episodes,
-            video_format=video_format,
-            n_envs=n_envs,
         )
         return
     # One command, one mode flag per kind of evaluation; a policy mode adds its own option and branch.
@@ -267,3 +274,62 @@ def _print_result(r: EvalResult) -> None:
     )
     if r.dropped:
         console.print(f"{r.dropped} predictions for images not in the split were dropped", style="yellow")
+
+
+def _resolved_device(device: str) -> str:
+    """``--device`` through the one resolver: an unknown name or a missing GPU is one line."""
+    from wtkit.config import check_device
+    from wtkit.detect.weights import select_device
+
+    return str(select_device(check_device("device", device)))
+
+
+def _run_policy(cfg: EvalConfig, json_out: Path | None, plots: Path | None) -> None:
+    """``--policy``: the DQN against other DQNs, the constant-observation DQN, scripted and random."""
+    from wtkit.fsio import atomic_write_json
+    from wtkit.rl.evaluate import evaluate_policies
+
+    columns = (TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=console, transient=True) as bar:
+        tasks: dict[str, int] = {}
+
+        def on_progress(name: str, done: int, total: int) -> None:
+            if name not in tasks:
+                tasks[name] = bar.add_task(name, total=total)
+            bar.update(tasks[name], completed=done)
+
+        report = evaluate_policies(cfg, progress=on_progress)
+    _print_policies(report, cfg.episodes)
+    if json_out is not None:
+        atomic_write_json(json_out, report.to_dict())
+        console.print(f"wrote {json_out}", highlight=False)
+    if plots is not None:
+        from wtkit.viz.rl_plots import plot_evaluation
+
+        for path in plot_evaluation(report.to_dict(), plots):
+            console.print(f"wrote {path}", highlight=False)
+    for path in report.videos:
+        console.print(f"wrote {path}", highlight=False)
+
+
+def _print_policies(report: PolicyEvalReport, episodes: int) -> None:
+    table = Table(
+        title=f"{episodes} held-out episodes, perception={report.perception}, seed={report.seed}",
+        title_justify="left",
+    )
+    width = max(len(s.name) for s in report.stats)
+    table.add_column("policy", justify="left", no_wrap=True, min_width=width)  # names in full, other cells wrap
+    for col in ("success", "95 % interval", "return", "length", "dist. err (m)", "collisions", "target lost"):
+        table.add_column(col, justify="right")
+    for s in report.stats:
+        table.add_row(
+            s.name,
+            f"{100 * s.success_rate:.0f} %",
+            "{:.0f}-{:.0f} %".format(*(100 * v for v in s.success_ci95)),
+            f"{s.mean_return:.1f} ± {s.std_return:.1f}",
+            f"{s.mean_length:.1f}",
+            f"{s.mean_distance_error_m:.1f}",
+            str(s.collisions),
+            str(s.target_losses),
+        )
+    console.print(table)

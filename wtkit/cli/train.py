@@ -59,9 +59,11 @@ def train_detector(
     = None,
 ) -> None:
     """Train a YOLOv5 detector (transfer learning with a frozen backbone by default)."""
-    from wtkit.detect.train import TrainConfig, TrainProgress, dist_env
-    from wtkit.detect.train import train_detector as run
     from wtkit.fsio import check_writable
+    from wtkit.training.config import TrainConfig
+    from wtkit.training.engine import TrainProgress
+    from wtkit.training.engine import train as run
+    from wtkit.training.setup import dist_env
 
     if path is not None and not resume:
         raise ConfigError(f"unexpected argument {path} (to resume a run: --resume {path})")
@@ -116,7 +118,7 @@ def train_detector(
     stop = " (early stop)" if result.stopped_early else ""
     console.print(f"{result.epochs_completed} epochs{stop} in {result.seconds:.0f}s; best epoch {result.best_epoch}; "
                   f"weights: {result.best}")
-    from wtkit.data.dataset import issue_lines
+    from wtkit.training.dataset import issue_lines
 
     for split, issues in result.data_issues.items():  # unreadable images left out, images without labels
         for line in issue_lines(split, issues):

@@ -1,4 +1,4 @@
-"""Box labels from a segmentation mask, and the YOLO text format.
+"""Box labels from a segmentation mask, and the YOLO text format (box formats: :mod:`wtkit.detect.boxes`).
 
 Pixel convention: pixel ``(x, y)`` covers ``[x, x + 1) × [y, y + 1)`` in image coordinates
 (origin top-left, x to the right, y down). A box ``(x1, y1, x2, y2)`` is half-open, so an object
@@ -14,6 +14,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from wtkit.detect.boxes import box_to_yolo
 
 Box = tuple[int, int, int, int]
 """An integer pixel box ``(x1, y1, x2, y2)``, half-open (``x2``/``y2`` exclusive)."""
@@ -121,20 +123,9 @@ def keep_box(
     return min(x2 - x1, y2 - y1) >= min_box_side and vis >= min_visibility
 
 
-def box_to_yolo(box: Sequence[float], width: int, height: int) -> tuple[float, float, float, float]:
-    """Pixel box ``(x1, y1, x2, y2)`` → normalised ``(cx, cy, w, h)`` for an image of ``width × height``."""
-    x1, y1, x2, y2 = box
-    return ((x1 + x2) / 2 / width, (y1 + y2) / 2 / height, (x2 - x1) / width, (y2 - y1) / height)
-
-
-def yolo_to_box(cxcywh: Sequence[float], width: int, height: int) -> tuple[float, float, float, float]:
-    """Normalised ``(cx, cy, w, h)`` → pixel box ``(x1, y1, x2, y2)`` (floats)."""
-    cx, cy, w, h = cxcywh
-    return ((cx - w / 2) * width, (cy - h / 2) * height, (cx + w / 2) * width, (cy + h / 2) * height)
-
-
 def yolo_line(class_id: int, box: Sequence[float], width: int, height: int) -> str:
-    """One YOLO label line ``class cx cy w h`` with 6 decimals (no newline)."""
+    """One YOLO label line ``class cx cy w h`` with 6 decimals (no newline); the box conversion is
+    :func:`wtkit.detect.boxes.box_to_yolo`."""
     cx, cy, w, h = box_to_yolo(box, width, height)
     return f"{class_id} {cx:.6f} {cy:.6f} {w:.6f} {h:.6f}"
 

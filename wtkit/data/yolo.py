@@ -1,5 +1,8 @@
 """Reader for any YOLOv5-format dataset: ``data.yaml``, image lists, label files, image sizes.
 
+Image sizes (:func:`image_size`) and the truncation check (:func:`check_image_complete`) live in
+:mod:`wtkit.imagefile` and are re-exported here.
+
 Layout (the one YOLOv5 users know)::
 
     <path>/images/<split>/<stem>.jpg      images (jpg, jpeg, png, bmp, tif, tiff, webp)
@@ -17,11 +20,9 @@ file, and the key or line.
 
 from __future__ import annotations
 
-import functools
 import math
 import os
-import struct
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +30,8 @@ import numpy as np
 
 from wtkit.config import load_yaml_mapping
 from wtkit.errors import ConfigError, DataError
+from wtkit.imagefile import check_image_complete as check_image_complete  # re-exported
+from wtkit.imagefile import image_size as image_size  # re-exported
 
 IMAGE_SUFFIXES: tuple[str, ...] = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 """Image file suffixes recognised in split folders and lists (compared case-insensitively)."""
@@ -347,187 +350,3 @@ def _parse_rows(rows: list[list[str]], nc: int, name: str) -> np.ndarray:
 def _short(path: Path) -> str:
     """``labels/val/000003.txt`` style name: the last three path parts."""
     return "/".join(path.parts[-3:])
-
-
-# ---------------------------------------------------------------------------------------------
-# Image sizes from file headers
-
-
-def image_size(path: str | os.PathLike) -> tuple[int, int]:
-    """Width and height in pixels of an image as OpenCV loads it (EXIF orientation applied).
-
-    Reads only the file header for PNG, JPEG, BMP and GIF; other formats (TIFF, WebP) fall back
-    to a full ``cv2.imread``. Results are cached per (path, mtime, size).
-
-    Raises:
-        DataError: the file is missing or not a readable image.
-    """
-    p = os.fspath(path)
-    try:
-        st = os.stat(p)
-    except OSError:
-        raise DataError(f"{p}: image not found") from None
-    return _image_size_cached(p, st.st_mtime_ns, st.st_size)
-
-
-@functools.lru_cache(maxsize=1 << 16)
-def _image_size_cached(path: str, _mtime_ns: int, _size: int) -> tuple[int, int]:
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(32)
-            size = _header_size(fh, head)
-    except (OSError, struct.error, ValueError):
-        size = None
-    if size is None:
-        size = _decoded_size(path)
-    return size
-
-
-def _header_size(fh, head: bytes) -> tuple[int, int] | None:
-    if head.startswith(b"\x89PNG\r\n\x1a\n") and head[12:16] == b"IHDR":
-        w, h = struct.unpack(">II", head[16:24])
-        return int(w), int(h)
-    if head[:2] == b"BM" and len(head) >= 26:
-        hdr_len = struct.unpack("<I", head[14:18])[0]
-        if hdr_len == 12:
-            w, h = struct.unpack("<HH", head[18:22])
-        else:
-            w, h = struct.unpack("<ii", head[18:26])
-        return abs(int(w)), abs(int(h))
-    if head[:6] in (b"GIF87a", b"GIF89a"):
-        w, h = struct.unpack("<HH", head[6:10])
-        return int(w), int(h)
-    if head[:2] == b"\xff\xd8":
-        return _jpeg_size(fh)
-    return None
-
-
-_SOF_MARKERS = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
-
-
-def _jpeg_markers(fh) -> Iterator[int]:
-    """The JPEG's segment markers from the start of the file, standalone markers skipped.
-
-    After each yielded marker the file is positioned at its two length bytes (at whatever follows an
-    end-of-image ``0xD9``); the caller reads or skips the segment before asking for the next marker.
-    Ends at the end of the file.
-    """
-    fh.seek(2)
-    while True:
-        byte = fh.read(1)
-        while byte and byte != b"\xff":
-            byte = fh.read(1)
-        while byte == b"\xff":
-            byte = fh.read(1)
-        if not byte:
-            return
-        marker = byte[0]
-        if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
-            continue
-        yield marker
-
-
-def _jpeg_size(fh) -> tuple[int, int] | None:
-    """Scan JPEG segments for the frame header; swap w/h for EXIF orientations 5-8."""
-    orientation = 1
-    for marker in _jpeg_markers(fh):
-        if marker == 0xD9:
-            return None
-        seg_len = struct.unpack(">H", fh.read(2))[0]
-        if marker in _SOF_MARKERS:
-            _precision, h, w = struct.unpack(">BHH", fh.read(5))
-            return (int(h), int(w)) if orientation in (5, 6, 7, 8) else (int(w), int(h))
-        data = fh.read(seg_len - 2)
-        if marker == 0xE1 and data[:6] == b"Exif\x00\x00":
-            orientation = _exif_orientation(data[6:])
-    return None
-
-
-_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-_TAIL_BYTES = 1024
-
-
-def check_image_complete(path: str | os.PathLike) -> None:
-    """Refuse an image file that was cut short (an interrupted copy or download).
-
-    A JPEG must hold its end-of-image marker (``FF D9``) after the start of its image data, a PNG
-    its ``IEND`` chunk. OpenCV's ``imread`` decodes a truncated JPEG without an error (the missing
-    rows come out grey), so a decoder cannot be relied on to notice. Data appended after the end
-    marker (motion photos) is accepted. Other formats are left to the decoder. Reads the headers
-    and the last 1 KiB; the whole file only when the marker is not there.
-
-    Raises:
-        DataError: ``"<file>: truncated JPEG (no end-of-image marker)"`` (or PNG), or the file
-            cannot be read.
-    """
-    p = os.fspath(path)
-    try:
-        with open(p, "rb") as fh:
-            head = fh.read(8)
-            size = fh.seek(0, os.SEEK_END)
-            if head[:2] == b"\xff\xd8":
-                complete, kind = _jpeg_complete(fh, size), "JPEG (no end-of-image marker)"
-            elif head == _PNG_SIGNATURE:
-                complete, kind = _has_after(fh, 8, size, b"IEND"), "PNG (no IEND chunk)"
-            else:
-                return
-    except OSError as exc:
-        raise DataError(f"{p}: cannot read image ({exc.strerror or exc})") from None
-    except (struct.error, ValueError):
-        complete, kind = False, "JPEG (damaged header)"
-    if not complete:
-        raise DataError(f"{p}: truncated {kind}")
-
-
-def _has_after(fh, start: int, size: int, marker: bytes) -> bool:
-    """Whether ``marker`` occurs in the file at or after ``start`` (the last 1 KiB first)."""
-    tail = max(start, size - _TAIL_BYTES)
-    fh.seek(tail)
-    if marker in fh.read():
-        return True
-    if tail == start:
-        return False
-    fh.seek(start)
-    return marker in fh.read()
-
-
-def _jpeg_complete(fh, size: int) -> bool:
-    """Whether a JPEG's end-of-image marker follows the start of its first scan (its image data)."""
-    for marker in _jpeg_markers(fh):
-        if marker == 0xD9:  # an end marker before any image data
-            return False
-        raw = fh.read(2)
-        if len(raw) < 2:
-            return False
-        seg_len = struct.unpack(">H", raw)[0]
-        if marker == 0xDA:  # start of scan: entropy-coded data follows its header
-            return _has_after(fh, fh.tell() + seg_len - 2, size, b"\xff\xd9")
-        fh.seek(seg_len - 2, os.SEEK_CUR)
-    return False
-
-
-def _exif_orientation(tiff: bytes) -> int:
-    if len(tiff) < 8 or tiff[:2] not in (b"II", b"MM"):
-        return 1
-    e = "<" if tiff[:2] == b"II" else ">"
-    ifd = struct.unpack(e + "I", tiff[4:8])[0]
-    if ifd + 2 > len(tiff):
-        return 1
-    (count,) = struct.unpack(e + "H", tiff[ifd : ifd + 2])
-    for i in range(count):
-        off = ifd + 2 + 12 * i
-        if off + 12 > len(tiff):
-            break
-        tag, _typ, _n = struct.unpack(e + "HHI", tiff[off : off + 8])
-        if tag == 0x0112:
-            return int(struct.unpack(e + "H", tiff[off + 8 : off + 10])[0])
-    return 1
-
-
-def _decoded_size(path: str) -> tuple[int, int]:
-    import cv2
-
-    im = cv2.imread(path, cv2.IMREAD_COLOR)  # applies EXIF orientation, like the loaders do
-    if im is None:
-        raise DataError(f"{path}: not a readable image")
-    return int(im.shape[1]), int(im.shape[0])

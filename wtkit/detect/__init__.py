@@ -1,5 +1,7 @@
 """Clean-room YOLOv5 detector: model, weights (hub download, safe loading), NMS and inference.
 
+The inference library; the training recipe that makes its weights is :mod:`wtkit.training`.
+
 Attributes are imported lazily (PEP 562), so ``import wtkit.detect`` does not import torch.
 
 Public API:
@@ -7,7 +9,8 @@ Public API:
     load_model, load_checkpoint, save_checkpoint, transfer_state_dict, freeze: :mod:`wtkit.detect.weights`.
     nms: :mod:`wtkit.detect.postprocess` (named so the submodule never shadows the function).
     Detector, Detections: :mod:`wtkit.detect.infer`.
-    letterbox, scale_boxes: :mod:`wtkit.detect.boxes`.
+    predict_rect: a Detector over image files in ``val.py``'s rect batches, :mod:`wtkit.detect.rect`.
+    letterbox, scale_boxes: :mod:`wtkit.detect.boxes`, the one home of box formats and letterbox.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ _EXPORTS: dict[str, str] = {
     "nms": "wtkit.detect.postprocess",
     "Detector": "wtkit.detect.infer",
     "Detections": "wtkit.detect.infer",
+    "predict_rect": "wtkit.detect.rect",
     "letterbox": "wtkit.detect.boxes",
     "scale_boxes": "wtkit.detect.boxes",
     "HUB_WEIGHTS": "wtkit.detect.pretrained",

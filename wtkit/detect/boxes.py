@@ -1,12 +1,19 @@
-"""Box conversions and letterbox resizing (pure functions).
+"""Box formats, letterbox resizing and box IoU (pure functions): the one home of each.
 
 Coordinates are pixels with the origin at the image's top-left corner; ``xyxy`` is
 (x1, y1, x2, y2), ``xywh`` is (centre x, centre y, width, height). Image shapes are ``(h, w)``.
+The YOLO label format is ``xywhn``: centre and size normalised by the image's width and height
+(:func:`box_to_yolo` and :func:`yolo_to_box` for one box of Python floats, :func:`xywhn_to_xyxy`
+and :func:`xyxy_to_xywhn` for ``[n, 4]`` arrays).
+
+Only numpy is imported here; OpenCV when an image is resized and torch when a tensor is given,
+so label writers (the dataset generator's worker processes) can use the box formats without them.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TypeVar
 
@@ -37,6 +44,41 @@ def xyxy2xywh(boxes: ArrayT) -> ArrayT:
     import torch
 
     return torch.cat(((p1 + p2) / 2, p2 - p1), -1)  # type: ignore[return-value]
+
+
+def xywhn_to_xyxy(xywhn: np.ndarray, w: float, h: float, padw: float = 0.0, padh: float = 0.0) -> np.ndarray:
+    """Normalised ``cx, cy, w, h`` [n, 4] → float32 pixel ``x1, y1, x2, y2`` in a (w, h) image shifted by the pad."""
+    out = np.empty_like(xywhn, dtype=np.float32)
+    out[:, 0] = w * (xywhn[:, 0] - xywhn[:, 2] / 2) + padw
+    out[:, 1] = h * (xywhn[:, 1] - xywhn[:, 3] / 2) + padh
+    out[:, 2] = w * (xywhn[:, 0] + xywhn[:, 2] / 2) + padw
+    out[:, 3] = h * (xywhn[:, 1] + xywhn[:, 3] / 2) + padh
+    return out
+
+
+def xyxy_to_xywhn(xyxy: np.ndarray, w: float, h: float) -> np.ndarray:
+    """Pixel ``x1, y1, x2, y2`` [n, 4] → float32 normalised ``cx, cy, w, h`` in a (w, h) image (clipped to it)."""
+    b = xyxy.astype(np.float32).copy()
+    b[:, [0, 2]] = b[:, [0, 2]].clip(0, w)
+    b[:, [1, 3]] = b[:, [1, 3]].clip(0, h)
+    out = np.empty_like(b)
+    out[:, 0] = (b[:, 0] + b[:, 2]) / 2 / w
+    out[:, 1] = (b[:, 1] + b[:, 3]) / 2 / h
+    out[:, 2] = (b[:, 2] - b[:, 0]) / w
+    out[:, 3] = (b[:, 3] - b[:, 1]) / h
+    return out
+
+
+def box_to_yolo(box: Sequence[float], width: int, height: int) -> tuple[float, float, float, float]:
+    """Pixel box ``(x1, y1, x2, y2)`` → normalised ``(cx, cy, w, h)`` for an image of ``width × height``."""
+    x1, y1, x2, y2 = box
+    return ((x1 + x2) / 2 / width, (y1 + y2) / 2 / height, (x2 - x1) / width, (y2 - y1) / height)
+
+
+def yolo_to_box(cxcywh: Sequence[float], width: int, height: int) -> tuple[float, float, float, float]:
+    """Normalised ``(cx, cy, w, h)`` → pixel box ``(x1, y1, x2, y2)`` (floats)."""
+    cx, cy, w, h = cxcywh
+    return ((cx - w / 2) * width, (cy - h / 2) * height, (cx + w / 2) * width, (cy + h / 2) * height)
 
 
 @dataclass(frozen=True)
@@ -75,6 +117,22 @@ def resized_shape(
     if not scaleup:
         r = min(r, 1.0)
     return max(int(round(h * r)), 1), max(int(round(w * r)), 1)
+
+
+def resize_long_side(image: np.ndarray, size: int, augment: bool) -> np.ndarray:
+    """Resize so the longer side is ``size`` px, aspect kept (the image itself when it already is).
+
+    Interpolation: bilinear when ``augment`` (training) or enlarging, area when shrinking (as
+    YOLOv5's loader, whose validation images then go through :func:`letterbox` without enlarging).
+    """
+    import cv2
+
+    h, w = image.shape[:2]
+    r = size / max(h, w)
+    if r == 1:
+        return image
+    interp = cv2.INTER_LINEAR if (augment or r > 1) else cv2.INTER_AREA
+    return cv2.resize(image, (max(1, round(w * r)), max(1, round(h * r))), interpolation=interp)
 
 
 def letterbox_target(

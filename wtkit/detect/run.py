@@ -22,7 +22,7 @@ import numpy as np
 
 from wtkit.config import check_value
 from wtkit.errors import ConfigError, DataError
-from wtkit.fsio import atomic_write_bytes, atomic_write_json, atomic_write_text
+from wtkit.fsio import atomic_write_bytes, atomic_write_json, atomic_write_text, next_run_dir
 
 log = logging.getLogger(__name__)
 
@@ -93,16 +93,6 @@ class DetectSummary:
     seconds: float = 0.0
     written: tuple[str, ...] = ()
     """Outputs written, relative to ``out_dir`` (images/videos, labels folder, predictions.json)."""
-
-
-def next_run_dir(root: Path, name: str = "exp") -> Path:
-    """``root/name``, or ``root/name2``, ``name3``, … — the first that does not exist yet."""
-    candidate = root / name
-    n = 2
-    while candidate.exists():
-        candidate = root / f"{name}{n}"
-        n += 1
-    return candidate
 
 
 def collect_sources(source: str) -> tuple[list[Path], list[Path]]:
@@ -299,7 +289,7 @@ def run_detect(cfg: DetectConfig, progress: Progress | None = None) -> DetectSum
     from wtkit.detect.infer import Detector
 
     images, videos = collect_sources(cfg.source)
-    out_dir = Path(cfg.out) if cfg.out else next_run_dir(Path("runs") / "detect")
+    out_dir = Path(cfg.out) if cfg.out else next_run_dir(Path("runs") / "detect", "exp")
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError(f"out: {out_dir} exists and is not a folder")
     detector = Detector(cfg.weights, imgsz=cfg.imgsz, conf=cfg.conf, iou=cfg.iou, max_det=cfg.max_det,

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from wtkit.data.coco import coco_image_ids
-from wtkit.eval.inputs import GroundTruth, Predictions, gc_paused
+from wtkit.eval.inputs import GroundTruth, Predictions
+from wtkit.eval.json_files import gc_paused
 
 AREA_PRECISION_PX = 0.01
 """Ground-truth box width and height are rounded to this many pixels before the COCO area. YOLO

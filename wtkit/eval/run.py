@@ -128,7 +128,7 @@ def predict_split(
 ) -> Predictions:
     """Run a detector over the images of ``gt`` with YOLOv5 ``val.py``'s preprocessing.
 
-    The training validation's implementation (:func:`wtkit.detect.validate.predict_rect`):
+    The training validation's implementation (:func:`wtkit.detect.rect.predict_rect`):
     images sorted by aspect ratio into batches of ``batch``, each batch letterboxed to
     ``ceil(imgsz · ratio / 32 + 0.5) · 32`` (``wtkit detect`` pads to the smallest multiple of 32
     instead). Only one batch of images is in memory at a time; the detections are kept (they are
@@ -140,7 +140,7 @@ def predict_split(
         batch: images per forward pass.
         progress: ``progress(done, total)`` after each batch.
     """
-    from wtkit.detect.validate import predict_rect
+    from wtkit.detect.rect import predict_rect
 
     if any(p is None for p in gt.paths):
         raise ValueError("predict_split needs a GroundTruth built from image files")
@@ -209,7 +209,7 @@ def run_map_eval(cfg: MapEvalConfig, progress: StageProgress | None = None) -> M
         }
         written.append(atomic_write_json(cfg.json_out, report))
     if cfg.plots is not None:
-        from wtkit.viz.eval_plots import save_eval_plots
+        from wtkit.eval.plots import save_eval_plots
 
         written.extend(save_eval_plots(cfg.plots, gt, preds, result))
     if cfg.error_figures is not None:

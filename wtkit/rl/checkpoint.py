@@ -5,11 +5,12 @@ A checkpoint ``checkpoints/rl_model_<N>_steps.zip`` is a policy zip whose ``wtki
 epsilon, the last observations, every random generator, each environment's episode cursor and the
 actions of its episode in progress, the validation record and the sizes of the files the
 environments append to. The replay buffer is ``rl_model_replay_buffer_<N>_steps.npz`` beside it
-(read and written by :mod:`wtkit.rl.policy_io`, no pickle), and the run's ``best_model.zip`` at step N
-is a member of the zip.
+(read and written by :mod:`wtkit.rl.checkpoint_io`, no pickle), and the run's ``best_model.zip`` at
+step N is a member of the zip.
 
-This module writes checkpoints (:func:`checkpoint_callback`), checks one before a resumed run writes
-anything (:func:`check_training_state`, :func:`check_run_files`), cuts the run folder back to it
+This module gathers the training state that :class:`wtkit.rl.callbacks.CheckpointCallback` writes
+(:func:`training_state`), checks a checkpoint before a resumed run writes anything
+(:func:`check_training_state`, :func:`check_run_files`), cuts the run folder back to it
 (:func:`rewind_run_files`) and puts a freshly built model and its environments back where it was
 taken (:func:`restore_training_state`, with :class:`EpisodeLog` replaying each episode in progress).
 """
@@ -30,13 +31,14 @@ import numpy as np
 
 from wtkit.config import from_mapping, to_mapping
 from wtkit.errors import ConfigError, WeightsError
-from wtkit.fsio import atomic_open, atomic_write_bytes
-from wtkit.rl.policy_io import replay_buffer_path
+from wtkit.fsio import atomic_write_bytes
+from wtkit.rl.checkpoint_io import check_replay_fits, fill_replay_buffer, replay_buffer_path
+from wtkit.rl.policy_io import env_spaces, load_policy_state
 from wtkit.rl.recording import TrajectoryRecorder
 from wtkit.rl.validation import write_validation_csv
 
 if TYPE_CHECKING:
-    from wtkit.rl.policy_io import Checkpoint
+    from wtkit.rl.checkpoint_io import Checkpoint
     from wtkit.rl.train import TrainConfig
 
 log = logging.getLogger(__name__)
@@ -244,12 +246,12 @@ def _rng_state(model: Any) -> dict[str, Any]:
 
 
 def _rng_state_loads(state: dict[str, Any]) -> bool:
-    """True when :func:`_set_rng_state` accepts ``state`` (tried, then the generators are put back)."""
+    """True when :func:`set_rng_state` accepts ``state`` (tried, then the generators are put back)."""
     import torch
 
     saved = random.getstate(), np.random.get_state(), torch.get_rng_state()
     try:
-        _set_rng_state(state, np.random.Generator(np.random.PCG64()), cuda=False)
+        set_rng_state(state, np.random.Generator(np.random.PCG64()), cuda=False)
     except (KeyError, TypeError, ValueError, RuntimeError, OverflowError):
         return False
     finally:
@@ -259,7 +261,7 @@ def _rng_state_loads(state: dict[str, Any]) -> bool:
     return True
 
 
-def _set_rng_state(state: dict[str, Any], action_rng: np.random.Generator, cuda: bool = True) -> None:
+def set_rng_state(state: dict[str, Any], action_rng: np.random.Generator, cuda: bool = True) -> None:
     """Set the generators of :func:`_rng_state` (``action_rng``: the action space's) back to ``state``."""
     import torch
 
@@ -312,8 +314,6 @@ def check_training_state(ckpt: Checkpoint, cfg: TrainConfig) -> None:
             an optimizer state that does not fit the network, or a replay buffer that does not fit.
     """
     from stable_baselines3.dqn.policies import DQNPolicy
-
-    from wtkit.rl.policy_io import check_replay_fits, env_spaces
 
     name = ckpt.path
     if not _state_is_well_formed(ckpt.state, cfg.n_envs, ckpt.policy.obs_shape):
@@ -369,12 +369,10 @@ def training_state(model: Any, venv: Any, validation: Any, run_dir: Path, n_envs
 def restore_training_state(model: Any, venv: Any, ckpt: Checkpoint) -> None:
     """Put a freshly built model and its environments back where the checkpoint was taken.
 
-    The random generators apart: :func:`checkpoint_callback` sets them when training starts, after
-    everything that is built has drawn from them.
+    The random generators apart: :class:`~wtkit.rl.callbacks.CheckpointCallback` sets them when
+    training starts, after everything that is built has drawn from them.
     """
     from collections import deque
-
-    from wtkit.rl.policy_io import fill_replay_buffer, load_policy_state
 
     st = ckpt.state
     load_policy_state(model, ckpt.policy.policy, str(ckpt.path))
@@ -395,58 +393,3 @@ def restore_training_state(model: Any, venv: Any, ckpt: Checkpoint) -> None:
                         "(the resumed run will not be bit-identical to an uninterrupted one)", rank)
     model._last_obs = last_obs
     model._last_episode_starts = np.asarray(st["last_episode_starts"], dtype=bool)
-
-
-def checkpoint_callback(cfg: TrainConfig, run_dir: Path, run_meta: dict[str, Any], validation: Any,
-                        ckpt: Checkpoint | None) -> Any:
-    """A stable-baselines3 callback writing checkpoints every ``checkpoint_every`` steps and at the end.
-
-    Each is ``checkpoints/rl_model_<N>_steps.zip`` (the model, ``wtkit.json`` with ``run_meta`` and the
-    training state, and the best model so far) with ``rl_model_replay_buffer_<N>_steps.npz``. A
-    checkpoint is taken between two rollouts (after the updates that follow one), where the whole
-    state is consistent, so ``<N>`` is the first multiple of ``train_freq`` steps at or after each
-    multiple of ``checkpoint_every``. For a resumed run (``ckpt``) it also sets the random generators
-    back when training starts, so it must come last in the callback list.
-    """
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    from wtkit.rl.policy_io import BEST_MEMBER, CHECKPOINT_FORMAT, file_sha256, policy_meta, policy_zip_bytes
-    from wtkit.rl.policy_io import save_replay_buffer as write_buffer
-
-    every = max(1, cfg.checkpoint_every)
-    folder = run_dir / "checkpoints"
-
-    class _Checkpoints(BaseCallback):
-        def _on_training_start(self) -> None:
-            self._saved = self.num_timesteps
-            self._next = (self.num_timesteps // every + 1) * every
-            if ckpt is not None:
-                _set_rng_state(ckpt.state["rng"], self.model.action_space.np_random)
-
-        def _on_rollout_start(self) -> None:
-            if self.num_timesteps >= self._next:
-                self._save()
-
-        def _on_step(self) -> bool:
-            return True
-
-        def _on_training_end(self) -> None:
-            if self.num_timesteps > self._saved:
-                self._save()
-
-        def _save(self) -> None:
-            t = self.num_timesteps
-            buf = folder / f"rl_model_replay_buffer_{t}_steps.npz"
-            with atomic_open(buf) as fh:
-                write_buffer(self.model.replay_buffer, fh)
-            state = training_state(self.model, self.training_env, validation, run_dir, cfg.n_envs)
-            state["replay_buffer"] = {"file": buf.name, "sha256": file_sha256(buf)}
-            meta = policy_meta(self.model, run_meta, CHECKPOINT_FORMAT) | {"training": state}
-            best = run_dir / "best_model.zip"
-            members = {BEST_MEMBER: best.read_bytes()} if best.is_file() else {}
-            atomic_write_bytes(folder / f"rl_model_{t}_steps.zip", policy_zip_bytes(self.model, meta, members))
-            self._saved = t
-            self._next = (t // every + 1) * every
-            log.info("checkpoint at %d steps", t)
-
-    return _Checkpoints()

@@ -1,8 +1,10 @@
 """Frozen configuration of the inspection environment, its reward, drone, wind and perception.
 
 A YAML file given as ``config=`` (or ``--config``) is a mapping onto :class:`EnvConfig`; nested
-sections (``drone:``, ``wind:``, ``reward:``, ``edge:``) map onto the nested dataclasses. Unknown
-keys and out-of-range values raise :class:`~wtkit.errors.ConfigError` naming the field.
+sections (``drone:``, ``wind:``, ``reward:``, ``edge:``) map onto the nested dataclasses (the
+drone's and the wind's, :class:`~wtkit.sim.drone.DroneConfig` and :class:`~wtkit.sim.drone.WindConfig`,
+are the simulator's, imported here). Unknown keys and out-of-range values raise
+:class:`~wtkit.errors.ConfigError` naming the field.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from typing import Any, Literal
 
 from wtkit.config import check_device, check_range, check_value, from_mapping, load_yaml_mapping
 from wtkit.errors import ConfigError
+from wtkit.sim.drone import DroneConfig, WindConfig
 
 
 @dataclass(frozen=True)
@@ -53,63 +56,6 @@ class RewardConfig:
         check_value("reward.standoff_m", self.standoff_m, 0.0)
         check_value("reward.distance_scale", self.distance_scale, 0.0)
         check_value("reward.step_cost", self.step_cost, 0.0)
-
-
-@dataclass(frozen=True)
-class DroneConfig:
-    """Rigid-body drone and its position set-point controller (units SI, world z up)."""
-
-    mass_kg: float = 1.5
-    radius_m: float = 0.5
-    """Radius of the collision sphere (airframe plus propellers)."""
-    physics_hz: int = 240
-    """Physics rate (pybullet fixed time step = 1 / physics_hz)."""
-    control_hz: int = 30
-    """Controller rate; physics_hz must be a multiple (forces are held over the sub-steps)."""
-    max_speed_mps: float = 6.0
-    """Horizontal speed limit."""
-    max_climb_mps: float = 3.0
-    """Vertical speed limit."""
-    max_tilt_deg: float = 30.0
-    """Tilt limit: horizontal acceleration <= g tan(max_tilt)."""
-    max_yaw_rate_dps: float = 45.0
-    pos_gain: float = 1.5
-    """Position error (m) to velocity set-point (m/s), 1/s."""
-    vel_gain: float = 3.0
-    """Velocity error to acceleration, 1/s."""
-    vel_int_gain: float = 0.5
-    """Integral of the velocity error to acceleration (rejects steady wind), 1/s^2."""
-    yaw_gain: float = 3.0
-    """Yaw error (rad) to yaw-rate set-point (rad/s), 1/s."""
-    drag_coeff: float = 0.3
-    """Linear aerodynamic drag, N per m/s of air-relative velocity (wind enters through it)."""
-
-    def __post_init__(self) -> None:
-        check_value("drone.mass_kg", self.mass_kg, 0.05)
-        check_value("drone.radius_m", self.radius_m, 0.05)
-        check_value("drone.control_hz", self.control_hz, 1)
-        if self.physics_hz % self.control_hz:
-            raise ConfigError(
-                f"drone.physics_hz: {self.physics_hz} is not a multiple of drone.control_hz {self.control_hz}"
-            )
-        check_value("drone.max_tilt_deg", self.max_tilt_deg, 1.0, 60.0)
-
-
-@dataclass(frozen=True)
-class WindConfig:
-    """Mean wind plus Ornstein-Uhlenbeck gusts, drawn per episode (world frame, m/s)."""
-
-    mean_speed_mps: tuple[float, float] = (0.0, 3.0)
-    """Range of the mean horizontal wind speed; the direction is uniform."""
-    gust_sigma_mps: float = 1.0
-    """Standard deviation of the gusts per axis (light turbulence); 0 switches gusts off."""
-    gust_tau_s: float = 2.0
-    """Correlation time of the gusts."""
-
-    def __post_init__(self) -> None:
-        check_range("wind.mean_speed_mps", self.mean_speed_mps, 0.0)
-        check_value("wind.gust_sigma_mps", self.gust_sigma_mps, 0.0)
-        check_value("wind.gust_tau_s", self.gust_tau_s, 0.01)
 
 
 @dataclass(frozen=True)
@@ -223,7 +169,7 @@ class EnvConfig:
     """Confidence a rotor box needs to count as detected; with ``track_target``, the confidence that
     (re)acquires the target at the start of an episode."""
     track_target: bool = True
-    """yolo: follow the episode's turbine from frame to frame (:class:`wtkit.rl.perception.RotorTracker`):
+    """yolo: follow the episode's turbine from frame to frame (:class:`wtkit.rl.tracker.RotorTracker`):
     the rotor box that overlaps the ego-motion prediction of the last one, not the most confident rotor
     box of each frame, which is often a background turbine's. False: the most confident box per frame."""
     track_conf: float = 0.1

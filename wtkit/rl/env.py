@@ -12,67 +12,29 @@ import numpy as np
 from gymnasium import spaces
 
 from wtkit.errors import ConfigError
+from wtkit.rl.actions import AUTHORS_ACTIONS, TRANSLATE_ACTIONS, action_names, move_setpoint
 from wtkit.rl.config import EnvConfig, load_env_config
-from wtkit.rl.drone import Drone, Wind, configure_physics
 from wtkit.rl.observation import OBS_DIM, ObsScales, encode_observation
-from wtkit.rl.perception import (
-    Percept,
-    RotorTracker,
-    best_rotor_detection,
-    blade_regions_from_boxes,
-    blade_regions_from_mask,
-    detect_frames,
-    downsample_depth,
-    hub_from_blade_boxes,
-    mask_box,
-    perceive,
-    rotor_blades,
-)
+from wtkit.rl.perception import Percept, detect_frames
 from wtkit.rl.reward import StepInputs, in_optimal_region, step_reward
+from wtkit.rl.sensing import (
+    OracleView,
+    detection_percept,
+    detector_classes,
+    drone_camera,
+    make_detector,
+    oracle_percept,
+    oracle_view,
+)
+from wtkit.rl.tracker import Box, RotorTracker, best_rotor_detection
+from wtkit.sim import CameraParams, MainTurbine, Simulator, load_scene_config, sample_scene
+from wtkit.sim.drone import Drone, Wind
 
 log = logging.getLogger(__name__)
 
-# (forward, left, up, yaw_deg) in units of step_m / yaw_step_deg; body (heading) frame
-AUTHORS_ACTIONS: tuple[tuple[str, tuple[float, float, float, float]], ...] = (
-    ("forward", (1.0, 0.0, 0.0, 0.0)),
-    ("backward", (-1.0, 0.0, 0.0, 0.0)),
-    ("yaw_right", (0.0, 0.0, 0.0, -1.0)),
-    ("yaw_left", (0.0, 0.0, 0.0, 1.0)),
-    ("up", (0.0, 0.0, 1.0, 0.0)),
-    ("down", (0.0, 0.0, -1.0, 0.0)),
-    ("hover", (0.0, 0.0, 0.0, 0.0)),
-)
-# (dx, dy, dz) in units of step_m; world frame, heading kept
-TRANSLATE_ACTIONS: tuple[tuple[str, tuple[float, float, float]], ...] = (
-    ("+x", (1.0, 0.0, 0.0)),
-    ("-x", (-1.0, 0.0, 0.0)),
-    ("+y", (0.0, 1.0, 0.0)),
-    ("-y", (0.0, -1.0, 0.0)),
-    ("+z", (0.0, 0.0, 1.0)),
-    ("-z", (0.0, 0.0, -1.0)),
-    ("hover", (0.0, 0.0, 0.0)),
-)
-_DISTANCE_QUERY_M = 400.0
+_DISTANCE_QUERY_M = 400.0  # the rotor's closest point is searched up to here; farther, D is the hub distance
 
-
-def make_detector(weights: str | Path, cfg: EnvConfig) -> Any:
-    """The :class:`~wtkit.detect.Detector` of yolo perception with ``cfg``'s input size, confidence
-    (the tracker's lower one when ``track_target``), device and compile setting."""
-    from wtkit.detect import Detector
-
-    return Detector(
-        str(weights),
-        imgsz=cfg.detector_imgsz,
-        conf=cfg.track_conf if cfg.track_target else cfg.detector_conf,
-        device=cfg.detector_device,
-        compile=cfg.detector_compile,
-    )
-
-
-def action_names(actions: str) -> list[str]:
-    """Names of the 7 discrete actions of an action set ("authors" or "translate")."""
-    table = AUTHORS_ACTIONS if actions == "authors" else TRANSLATE_ACTIONS
-    return [name for name, _ in table]
+__all__ = ["AUTHORS_ACTIONS", "TRANSLATE_ACTIONS", "TurbineInspectionEnv", "action_names", "make_detector"]
 
 
 class TurbineInspectionEnv(gymnasium.Env):
@@ -100,7 +62,7 @@ class TurbineInspectionEnv(gymnasium.Env):
     ## Observation Space
     ``Box(-1, 1, (32,), float32)``: the detector's box of the episode's rotor (flag, confidence,
     corners, centre, size; followed from frame to frame by
-    :class:`~wtkit.rl.perception.RotorTracker` so that background turbines are ignored,
+    :class:`~wtkit.rl.tracker.RotorTracker` so that background turbines are ignored,
     ``track_target``), the closest depth in the box, the leading-edge line (flag, end points,
     midpoint, fill), the drone's own GPS/IMU state relative to take-off (position, altitude,
     velocity, roll, pitch, heading, yaw rate) and the elapsed fraction of the episode.
@@ -167,10 +129,8 @@ class TurbineInspectionEnv(gymnasium.Env):
             from wtkit.rl.weights import detector_weights
 
             self._detector = make_detector(detector_weights(weights, "weights=PATH"), self.cfg)
-        from wtkit.sim import Simulator, load_scene_config
-
         self._scene_cfg = load_scene_config(self.cfg.scene_config)
-        self._sim = Simulator(self._scene_cfg, self.cfg.width, self.cfg.height)
+        self._world = Simulator(self._scene_cfg, self.cfg.width, self.cfg.height)
         d = self.cfg.drone
         self._scales = ObsScales(
             max_depth_m=self.cfg.max_depth_m,
@@ -180,7 +140,7 @@ class TurbineInspectionEnv(gymnasium.Env):
             max_yaw_rate_rps=math.radians(d.max_yaw_rate_dps),
             max_steps=self.cfg.max_steps,
         )
-        self._classes = self._detector_classes() if perception == "yolo" else {}
+        self._classes = detector_classes(self._detector) if perception == "yolo" else {}
         self._tracker: RotorTracker | None = None
         if perception == "yolo" and self.cfg.track_target:
             focal_px = 0.5 * self.cfg.height / math.tan(math.radians(self.cfg.fov_deg) / 2.0)
@@ -195,22 +155,22 @@ class TurbineInspectionEnv(gymnasium.Env):
         self._last_rgb: np.ndarray | None = None
         self._closed = False
 
-    def _detector_classes(self) -> dict[str, int]:
-        """Class indices of ``rotor``, ``blade`` (and ``tower`` when present) in the detector's output."""
-        names = [str(n) for n in (getattr(self._detector, "names", None) or ("rotor", "blade", "tower"))]
-        missing = [n for n in ("rotor", "blade") if n not in names]
-        if missing:
-            raise ConfigError(
-                f"weights: the detector's classes {names} lack {' and '.join(missing)!s} "
-                "(yolo perception needs a rotor and a blade class)"
-            )
-        return {n: names.index(n) for n in ("rotor", "blade", "tower") if n in names}
-
     # ----------------------------------------------------------------------------------------
     @property
+    def simulator(self) -> Simulator:
+        """The episode's world (rebuilt by every ``reset``): read it (e.g. for the edge truth,
+        :mod:`wtkit.rl.edge_truth`), do not build it."""
+        return self._world
+
+    @property
+    def main_turbine(self) -> MainTurbine:
+        """The episode's turbine (after ``reset``): hub, base, rotor axis and radius, pitch, body ids."""
+        return self._world.main_turbine
+
+    @property
     def hub_xyz(self) -> np.ndarray:
-        """World position of the main turbine's hub (m): the reward's and plots' turbine position."""
-        return np.asarray(self._sim.turbines[0].hub_xyz, dtype=np.float64)
+        """World position of the main turbine's hub (m): the reward's and plots' turbine position (read-only)."""
+        return self.main_turbine.hub_xyz
 
     @property
     def next_episode(self) -> tuple[int, int] | None:
@@ -243,52 +203,23 @@ class TurbineInspectionEnv(gymnasium.Env):
             raise RuntimeError("call reset() first")
         return self._drone
 
-    def _camera(self, width: int, height: int) -> Any:
-        from wtkit.sim import CameraParams
+    def camera(self, width: int | None = None, height: int | None = None) -> CameraParams:
+        """The drone's forward camera now (after ``reset``), ``width`` x ``height`` pixels (default: the
+        RGB image's, ``cfg.width`` x ``cfg.height``, the image ``info["box"]`` and ``info["edge"]`` are in)."""
+        cfg = self.cfg
+        return drone_camera(self.drone.kinematics(), cfg, width or cfg.width, height or cfg.height)
 
-        kin = self.drone.kinematics()
-        yaw = kin.rpy[2]
-        pos = kin.position
-        fwd = (math.cos(yaw), math.sin(yaw), 0.0)
-        target = (pos[0] + fwd[0], pos[1] + fwd[1], pos[2])
-        return CameraParams(
-            position=tuple(pos),
-            target=target,
-            up=(0.0, 0.0, 1.0),
-            fov_deg=self.cfg.fov_deg,
-            width=width,
-            height=height,
-            near=self.cfg.near_m,
-            far=self.cfg.far_m,
-        )
-
-    def _oracle_view(self, cam: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Depth (planar metres, ground included, inf = sky) and the main rotor's visible masks:
-        the whole rotor (hub and blades), the blade index of each pixel (-1: none) and its hub.
-
-        Only the bare pybullet render is needed (no sky, haze, effects or amodal labels).
-        """
-        from wtkit.sim.background import ground_depth
-        from wtkit.sim.camera import linear_depth
-
-        _, _, _, zbuf, seg_raw = self._sim.camera_image(cam, shadow=False)
-        h, w = cam.height, cam.width
-        seg_raw = np.asarray(seg_raw, dtype=np.int32).reshape(h, w)
-        zbuf = np.asarray(zbuf, dtype=np.float32).reshape(h, w)
-        depth = ground_depth(cam)
-        np.copyto(depth, linear_depth(zbuf, cam.near, cam.far).astype(np.float32), where=seg_raw >= 0)
-        blade_ids = np.full((h, w), -1, dtype=np.int8)
-        for k, body in enumerate(self._rotor_bodies[1:]):
-            blade_ids[seg_raw == body] = k
-        hub = seg_raw == self._rotor_bodies[0]
-        return depth, (blade_ids >= 0) | hub, blade_ids, hub
+    def _oracle_view(self, cam: CameraParams) -> OracleView:
+        """Depth (planar metres, ground included, inf = sky) and the main rotor's visible masks of ``cam``
+        (:func:`wtkit.rl.sensing.oracle_view`)."""
+        return oracle_view(self._world, cam)
 
     def _capture(self) -> Any:
         """The sensor data of the current pose: the oracle's depth and masks, or the RGB-D frame."""
         cfg = self.cfg
         if self.perception == "oracle":
-            return self._oracle_view(self._camera(cfg.depth_width, cfg.depth_height))
-        return self._sim.render_view(self._camera(cfg.width, cfg.height), effects=cfg.rgb_effects)
+            return self._oracle_view(self.camera(cfg.depth_width, cfg.depth_height))
+        return self._world.render_view(self.camera(cfg.width, cfg.height), effects=cfg.rgb_effects)
 
     def _perceive(self, captured: Any = None, detections: Any = None) -> Percept:
         """Percept of the current pose from ``captured`` sensor data (None: capture it now) and, in
@@ -296,56 +227,34 @@ class TurbineInspectionEnv(gymnasium.Env):
         cfg = self.cfg
         if captured is None:
             captured = self._capture()
-        regions, hub_xy = None, None
+        feathered = self.main_turbine.pitch_deg > cfg.edge.feathered_pitch_deg
         if self.perception == "oracle":
-            depth, mask, blades, hub = captured
-            sx, sy = cfg.width / cfg.depth_width, cfg.height / cfg.depth_height
-            box = mask_box(mask, sx, sy)
-            conf = 1.0 if box is not None else 0.0
-            if cfg.edge.blade_only:
-                regions = blade_regions_from_mask(blades, cfg.width, cfg.height, cfg.edge.region_pad_px)
-            if box is not None:
-                hub_box = mask_box(hub, sx, sy)
-                hub_box = hub_box if hub_box is not None else box
-                hub_xy = (0.5 * (hub_box[0] + hub_box[2]), 0.5 * (hub_box[1] + hub_box[3]))
+            percept = oracle_percept(captured, cfg, feathered)
             self._last_rgb = None
         else:
             frame = captured
             det = self._detect(frame.rgb) if detections is None else detections
             xyxy, scores, cls = np.asarray(det.xyxy), np.asarray(det.conf), np.asarray(det.cls)
-            if self._tracker is None:
-                best = best_rotor_detection(xyxy, scores, cls, self._classes["rotor"])
-            else:
-                kin = self.drone.kinematics()
-                yaw, z = float(kin.rpy[2]), float(kin.position[2])
-                dyaw, climb = 0.0, 0.0
-                if self._track_pose is not None:
-                    dyaw = math.remainder(yaw - self._track_pose[0], math.tau)
-                    climb = z - self._track_pose[1]
-                self._track_pose = (yaw, z)
-                best = self._tracker.update(xyxy, scores, cls, dyaw, climb)
-            box, conf = best if best is not None else (None, 0.0)
-            if box is not None:
-                e = cfg.edge
-                mine = rotor_blades(box, xyxy, scores, cls, self._classes["blade"], e.blade_conf, e.blade_overlap)
-                hub_xy = hub_from_blade_boxes(xyxy[mine], box)
-                if e.blade_only:
-                    tower = self._classes.get("tower")
-                    towers = (
-                        xyxy[(cls.astype(int) == tower) & (scores >= e.blade_conf)]
-                        if tower is not None and e.exclude_towers
-                        else []
-                    )
-                    regions = blade_regions_from_boxes(
-                        xyxy[mine], np.asarray(towers), cfg.width, cfg.height, e.region_pad_px
-                    )
-            depth = downsample_depth(frame.depth, cfg.depth_width, cfg.depth_height, cfg.far_m)
+            target = self._target(xyxy, scores, cls)
+            percept = detection_percept(xyxy, scores, cls, target, frame.depth, cfg, self._classes, feathered)
             self._last_rgb = frame.rgb
-        feathered = regions is not None and self._sim.turbines[0].params.pitch_deg > cfg.edge.feathered_pitch_deg
-        percept = perceive(box, conf, depth, cfg.width, cfg.height, cfg.edge, cfg.far_m, regions, hub_xy, feathered)
         if self._tracker is not None:
             self._tracker.set_depth(percept.closest_m)
         return percept
+
+    def _target(self, xyxy: np.ndarray, scores: np.ndarray, cls: np.ndarray) -> tuple[Box, float] | None:
+        """The episode rotor's box and confidence among one frame's detections (None: not detected):
+        followed by the tracker from the drone's ego-motion since the last frame, or the most confident."""
+        if self._tracker is None:
+            return best_rotor_detection(xyxy, scores, cls, self._classes["rotor"])
+        kin = self.drone.kinematics()
+        yaw, z = float(kin.rpy[2]), float(kin.position[2])
+        dyaw, climb = 0.0, 0.0
+        if self._track_pose is not None:
+            dyaw = math.remainder(yaw - self._track_pose[0], math.tau)
+            climb = z - self._track_pose[1]
+        self._track_pose = (yaw, z)
+        return self._tracker.update(xyxy, scores, cls, dyaw, climb)
 
     @property
     def detector(self) -> Any:
@@ -358,14 +267,8 @@ class TurbineInspectionEnv(gymnasium.Env):
 
     def _distance(self) -> float:
         """UAV-turbine distance D: from the drone's centre to the nearest point of the rotor (hub, blades), m."""
-        import pybullet as p
-
-        best = math.inf
-        for b in self._rotor_bodies:
-            for pt in p.getClosestPoints(
-                self.drone.body, int(b), distance=_DISTANCE_QUERY_M, physicsClientId=self._sim.client
-            ):
-                best = min(best, pt[8])
+        rotor = self.main_turbine.rotor_body_ids
+        best = self._world.closest_distance(self.drone.body, rotor, _DISTANCE_QUERY_M)
         if not math.isfinite(best):  # farther than the query radius: fall back on the hub
             return float(np.linalg.norm(np.asarray(self.drone.kinematics().position) - self.hub_xyz))
         return float(max(best, 0.0) + self.cfg.drone.radius_m)
@@ -373,7 +276,7 @@ class TurbineInspectionEnv(gymnasium.Env):
     def _start_pose(self, rng: np.random.Generator) -> tuple[tuple[float, float, float], float]:
         cfg = self.cfg
         hub = self.hub_xyz
-        axis = np.asarray(self._sim.turbines[0].rotor_axis, dtype=np.float64)
+        axis = np.asarray(self.main_turbine.rotor_axis, dtype=np.float64)
         heading = math.atan2(axis[1], axis[0])
         bearing = heading + math.radians(rng.uniform(*cfg.start_bearing_deg))
         dist = rng.uniform(*cfg.start_distance_m)
@@ -396,27 +299,19 @@ class TurbineInspectionEnv(gymnasium.Env):
         self._episode += 1
         self._pending = None
         rng = np.random.default_rng([self._seed_base, episode])
-        from wtkit.sim import sample_scene
-
         params = sample_scene(rng, self._scene_cfg, self.cfg.width, self.cfg.height)
-        self._sim.build(params)
+        world = self._world
+        world.build(params)
         self._drone = None  # build() reset the world, the old drone included
-        client = self._sim.client
-        configure_physics(client, self.cfg.drone)
-        turbine = self._sim.turbines[0]
-        self._turbine_bodies = tuple(int(b) for t in self._sim.turbines for b in t.body_ids.values())
-        self._rotor_bodies = np.asarray(
-            [turbine.body_ids[n] for n in ("hub", "blade0", "blade1", "blade2")], dtype=np.int32
-        )
+        world.configure_physics(self.cfg.drone)
+        self._turbine_bodies = world.turbine_body_ids
         wind = Wind(self.cfg.wind, rng)
         percept = None
         for _ in range(max(1, self.cfg.start_tries)):
             pos, yaw = self._start_pose(rng)
             if self._drone is not None:
-                import pybullet as p
-
-                p.removeBody(self._drone.body, physicsClientId=client)
-            self._drone = Drone(client, self.cfg.drone, pos, yaw, wind)
+                world.remove_body(self._drone.body)
+            self._drone = world.add_drone(self.cfg.drone, pos, yaw, wind)
             if self._tracker is not None:
                 self._tracker.reset()
                 self._track_pose = None
@@ -452,16 +347,8 @@ class TurbineInspectionEnv(gymnasium.Env):
 
     def _fly(self, a: int) -> bool:
         """Move the set-point by action ``a`` and fly it for one action period; True on a collision."""
-        cfg = self.cfg
-        if cfg.actions == "authors":
-            f, left, up, yaw = AUTHORS_ACTIONS[a][1]
-            self.drone.move_body(
-                f * cfg.step_m, left * cfg.step_m, up * cfg.step_m, yaw * cfg.yaw_step_deg, cfg.min_altitude_m
-            )
-        else:
-            dx, dy, dz = TRANSLATE_ACTIONS[a][1]
-            self.drone.move_world(dx * cfg.step_m, dy * cfg.step_m, dz * cfg.step_m, cfg.min_altitude_m)
-        return self.drone.fly(cfg.action_duration_s, self._turbine_bodies)
+        move_setpoint(self.drone, self.cfg, a)
+        return self.drone.fly(self.cfg.action_duration_s, self._turbine_bodies)
 
     def prepare_step(self, action: Any) -> np.ndarray | None:
         """The first half of ``step(action)``, for a detector batched over environments.
@@ -552,12 +439,12 @@ class TurbineInspectionEnv(gymnasium.Env):
         if self.render_mode != "rgb_array" or self._drone is None:
             return None
         if self._last_rgb is None:
-            frame = self._sim.render_view(self._camera(self.cfg.width, self.cfg.height), effects=self.cfg.rgb_effects)
+            frame = self._world.render_view(self.camera(), effects=self.cfg.rgb_effects)
             self._last_rgb = frame.rgb
         return self._last_rgb.copy()
 
     def close(self) -> None:
         if not self._closed:
-            self._sim.close()
+            self._world.close()
             self._closed = True
         super().close()

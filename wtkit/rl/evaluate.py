@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -21,90 +21,20 @@ from wtkit.errors import ConfigError
 from wtkit.rl import ENV_ID
 from wtkit.rl.baselines import ConstantObservation, Policy, RandomPolicy, ScriptedPolicy
 from wtkit.rl.config import EnvConfig, load_env_config
+from wtkit.rl.report import (  # noqa: F401  (re-exported: the evaluation API)
+    EpisodeResult,
+    PolicyEvalReport,
+    PolicyEvaluation,
+    PolicyStats,
+    _result,
+    episode_result,
+    summarise,
+    wilson_interval,
+)
 
 log = logging.getLogger(__name__)
 
 EVAL_SEED_BASE = 1_000_000
-
-
-@dataclass(frozen=True)
-class EpisodeResult:
-    """One evaluation episode."""
-
-    success: bool
-    ret: float
-    length: int
-    final_distance_m: float
-    distance_error_m: float
-    collided: bool
-    lost_target: bool
-    trajectory: list[list[float]] = field(default_factory=list)
-    """(steps + 1, 3) world positions (m)."""
-    hub: list[float] = field(default_factory=list)
-
-
-@dataclass(frozen=True)
-class PolicyStats:
-    """Aggregates of one policy over the evaluation episodes."""
-
-    name: str
-    episodes: int
-    success_rate: float
-    mean_return: float
-    std_return: float
-    mean_length: float
-    mean_distance_error_m: float
-    collisions: int
-    target_losses: int
-    success_ci95: tuple[float, float] = (0.0, 1.0)
-    """Wilson 95 % interval of the success rate over these episodes."""
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score interval of a success rate (``z`` = 1.96: 95 %); (0, 1) for no episodes."""
-    if n <= 0:
-        return (0.0, 1.0)
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (float(max(0.0, centre - half)), float(min(1.0, centre + half)))
-
-
-def summarise(name: str, results: list[EpisodeResult]) -> PolicyStats:
-    """Aggregate per-episode results into :class:`PolicyStats`."""
-    rets = np.array([r.ret for r in results], dtype=np.float64)
-    return PolicyStats(
-        name=name,
-        episodes=len(results),
-        success_rate=float(np.mean([r.success for r in results])) if results else 0.0,
-        mean_return=float(rets.mean()) if results else 0.0,
-        std_return=float(rets.std()) if results else 0.0,
-        mean_length=float(np.mean([r.length for r in results])) if results else 0.0,
-        mean_distance_error_m=float(np.mean([r.distance_error_m for r in results])) if results else 0.0,
-        collisions=int(sum(r.collided for r in results)),
-        target_losses=int(sum(r.lost_target for r in results)),
-        success_ci95=wilson_interval(sum(bool(r.success) for r in results), len(results)),
-    )
-
-
-def _result(info: dict[str, Any], ret: float, length: int, traj: list[list[float]], hub: list[float]) -> EpisodeResult:
-    """An episode's result from its last step's ``info``."""
-    return EpisodeResult(
-        success=bool(info.get("is_success", False)),
-        ret=ret,
-        length=length,
-        final_distance_m=float(info["distance_m"]),
-        distance_error_m=float(info["distance_error_m"]),
-        collided=bool(info["collided"]),
-        lost_target=bool(info["lost_target"]),
-        trajectory=traj,
-        hub=hub,
-    )
-
-
-def episode_result(infos: Sequence[dict[str, Any]], ret: float) -> EpisodeResult:
-    """An episode's result from its reset info followed by every step's info (and its return)."""
-    return _result(infos[-1], ret, len(infos) - 1, [i["position"].tolist() for i in infos], infos[0]["hub"].tolist())
 
 
 def run_vec_policy_episodes(
@@ -189,7 +119,7 @@ def video_recorder(
         if k >= episodes:
             return
         if action is None:
-            turbine = env.unwrapped._sim.turbines[0]  # the episode's main turbine (as TrajectoryRecorder reads it)
+            turbine = env.unwrapped.main_turbine  # the episode's main turbine (as TrajectoryRecorder reads it)
             plan = TurbinePlan.of(info["hub"], turbine.rotor_axis, turbine.rotor_radius_m, cfg.standoff_range_m)
             film[k] = EpisodeVideo(plan, cfg.max_steps, region=cfg.reward.region)
         film[k].add(env.render(), info, None if action is None else names[action], reward)
@@ -333,13 +263,12 @@ class EvalConfig:
             raise ConfigError("ensemble: needs policies to average (at least one --compare-policy besides --policy)")
 
 
-def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None] | None = None) -> dict[str, Any]:
+def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None] | None = None) -> PolicyEvalReport:
     """Evaluate the DQN (and baselines) on the same held-out episodes.
 
     Returns:
-        a JSON-friendly dict: ``stats`` (list of :class:`PolicyStats` dicts), ``episodes``
-        (per policy, per episode results), ``env_config``, ``perception``, ``seed``; with
-        ``video_dir``, ``videos`` (the paths written, the first episodes of ``dqn``).
+        The :class:`PolicyEvalReport`: per policy its :class:`PolicyStats` and episodes, and (with
+        ``video_dir``) the videos written; ``to_dict()`` gives the JSON report.
     """
     import gymnasium
 
@@ -400,7 +329,7 @@ def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None]
     env = gymnasium.make(
         ENV_ID, perception=perception, weights=weights, config=env_cfg, render_mode=render_mode
     )
-    out: dict[str, Any] = {"perception": perception, "seed": cfg.seed, "episodes": {}, "stats": []}
+    rows: list[PolicyEvaluation] = []
     videos: list[Path] = []
     try:
         for name, pol in policies:
@@ -408,19 +337,17 @@ def evaluate_policies(cfg: EvalConfig, progress: Callable[[str, int, int], None]
             film = None
             if cfg.video_dir is not None and name == "dqn":
                 film = video_recorder(env, cfg.video_dir, name, cfg.video_episodes, cfg.video_format, videos)
-            results = run_episodes(env, pol, cfg.episodes, cfg.seed, cb, on_step=film)
-            stats = summarise(name, results)
-            log.info("%s: success %.2f, return %.1f", name, stats.success_rate, stats.mean_return)
-            out["stats"].append(asdict(stats))
-            out["episodes"][name] = [asdict(r) for r in results]
+            rows.append(_evaluation(name, run_episodes(env, pol, cfg.episodes, cfg.seed, cb, on_step=film)))
     finally:
         env.close()
-    from wtkit.config import to_mapping
+    return PolicyEvalReport(perception, cfg.seed, tuple(rows), env_cfg, tuple(videos))
 
-    out["env_config"] = to_mapping(env_cfg)
-    if cfg.video_dir is not None:
-        out["videos"] = [str(p) for p in videos]
-    return out
+
+def _evaluation(name: str, results: list[EpisodeResult]) -> PolicyEvaluation:
+    """One policy's episodes and their summary (logged)."""
+    stats = summarise(name, results)
+    log.info("%s: success %.2f, return %.1f", name, stats.success_rate, stats.mean_return)
+    return PolicyEvaluation(stats, tuple(results))
 
 
 def _evaluate_vec(
@@ -431,35 +358,32 @@ def _evaluate_vec(
     weights: Any,
     env_cfg: EnvConfig,
     progress: Callable[[str, int, int], None] | None,
-) -> dict[str, Any]:
+) -> PolicyEvalReport:
     """:func:`evaluate_policies`' episodes flown ``n_envs`` at a time (the same episodes)."""
     import copy
 
-    from wtkit.config import to_mapping
     from wtkit.rl.vec import grouped_inspection_envs
 
     venv = grouped_inspection_envs(min(n_envs, cfg.episodes), perception, weights, env_cfg)
-    out: dict[str, Any] = {"perception": perception, "seed": cfg.seed, "episodes": {}, "stats": []}
+    rows: list[PolicyEvaluation] = []
     try:
         for name, pol in policies:
             cb = None if progress is None else (lambda i, n, _name=name: progress(_name, i, n))
             # the scripted controller keeps state within an episode: one per environment
             per_env = [copy.deepcopy(pol) if isinstance(pol, ScriptedPolicy) else pol for _ in range(venv.num_envs)]
             results = run_vec_policy_episodes(venv, per_env, cfg.episodes, EVAL_SEED_BASE + cfg.seed, cb)
-            stats = summarise(name, results)
-            log.info("%s: success %.2f, return %.1f", name, stats.success_rate, stats.mean_return)
-            out["stats"].append(asdict(stats))
-            out["episodes"][name] = [asdict(r) for r in results]
+            rows.append(_evaluation(name, results))
     finally:
         venv.close()
-    out["env_config"] = to_mapping(env_cfg)
-    return out
+    return PolicyEvalReport(perception, cfg.seed, tuple(rows), env_cfg)
 
 
 __all__ = [
     "EVAL_SEED_BASE",
     "EpisodeResult",
     "EvalConfig",
+    "PolicyEvalReport",
+    "PolicyEvaluation",
     "PolicyStats",
     "ConstantObservation",
     "evaluate_policies",

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wtkit.rl.perception import Percept
+from wtkit.sim.drone import Kinematics
 
 OBSERVATION_FIELDS: tuple[tuple[str, str], ...] = (
     ("detected", "1 when a rotor box was detected, else 0"),
@@ -53,23 +54,6 @@ OBSERVATION_FIELDS: tuple[tuple[str, str], ...] = (
 )
 OBS_DIM = len(OBSERVATION_FIELDS)
 POSITION_SCALE_M = 200.0
-
-
-@dataclass(frozen=True)
-class Kinematics:
-    """The drone's own state estimate (world frame: x, y horizontal, z up; SI units).
-
-    Attributes:
-        position: (3,) metres.
-        velocity: (3,) m/s.
-        rpy: roll, pitch, yaw in radians (yaw counter-clockwise from the world x axis).
-        yaw_rate: rad/s.
-    """
-
-    position: tuple[float, float, float]
-    velocity: tuple[float, float, float]
-    rpy: tuple[float, float, float]
-    yaw_rate: float
 
 
 @dataclass(frozen=True)

@@ -56,7 +56,7 @@ class TrajectoryRecorder(gymnasium.Wrapper):
         self._positions.append(np.asarray(info["position"]).round(3).tolist())
         self._ret += float(reward)
         if (terminated or truncated) and self._episode % self.every == 0:
-            turbine = self.env.unwrapped._sim.turbines[0]
+            turbine = self.env.unwrapped.main_turbine
             line = {
                 "episode": self._episode,
                 "positions": self._positions,

@@ -4,7 +4,8 @@ Defaults follow the authors' setup (train_freq 4, learning_starts 250, buffer 10
 max_grad_norm 10, Huber loss, epsilon 1.0 -> 0.01 at 50 % of 15 000 steps) except where a small
 state observation allows better, each noted on its field. A run is planned (every input checked,
 nothing written), built (environments, DQN, restored from a checkpoint or started from another
-policy's network), trained and saved. The run folder ``<project>/<name>/`` receives ``model.zip``,
+policy's network: :mod:`wtkit.rl.train_setup`), trained (with the callbacks of
+:mod:`wtkit.rl.callbacks`) and saved. The run folder ``<project>/<name>/`` receives ``model.zip``,
 ``env_config.json``, ``monitor.csv``, ``trajectories.jsonl``, ``summary.json`` (timesteps, wall
 time), TensorBoard logs under ``tb/``, checkpoints under ``checkpoints/`` (the whole training state,
 for an exact ``resume``: :mod:`wtkit.rl.checkpoint`), ``validation.csv`` and ``best_model.zip``
@@ -15,37 +16,24 @@ which unpickles nothing.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import logging
 import os
-import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-from wtkit.config import check_device, check_value, to_mapping
-from wtkit.errors import ConfigError, WtkitError
-from wtkit.fsio import atomic_write_bytes, atomic_write_json
-from wtkit.rl import ENV_ID
-from wtkit.rl.checkpoint import (
-    EpisodeLog,
-    check_run_files,
-    check_training_state,
-    checkpoint_callback,
-    latest_checkpoint,
-    monitor_path,
-    restore_training_state,
-    resume_config,
-    rewind_run_files,
-    trajectory_path,
-)
-from wtkit.rl.config import load_env_config
-from wtkit.rl.validation import validation_callback
+from wtkit.config import check_device, check_value
+from wtkit.errors import ConfigError
+from wtkit.fsio import atomic_write_bytes, atomic_write_json, check_run_name, next_run_dir
+from wtkit.rl.checkpoint import restore_training_state
 from wtkit.rl.vec import env_workers, grouped_inspection_envs
-from wtkit.rl.weights import check_detector, detector_weights
+from wtkit.rl.weights import detector_weights
+
+if TYPE_CHECKING:
+    from wtkit.rl.train_setup import RunPlan
 
 log = logging.getLogger(__name__)
 
@@ -207,263 +195,75 @@ class TrainResult:
     plots: tuple[Path, ...]
 
 
-def next_run_dir(project: Path, name: str | None) -> Path:
-    """``project/name`` or the next free ``exp``, ``exp2``, ... when name is None."""
+def run_dir_for(project: Path, name: str | None) -> Path:
+    """``project/name`` (a plain folder name) or the next free ``exp``, ``exp2``, ... when name is None."""
     if name is not None:
-        if not re.fullmatch(r"[\w.-]+", name) or name in (".", ".."):
-            raise ConfigError(
-                f"name: {name!r} (expected letters, digits, '_', '-' or '.', not a folder name like '..')"
-            )
-        return project / name
-    k = 1
-    while (project / ("exp" if k == 1 else f"exp{k}")).exists():
-        k += 1
-    return project / ("exp" if k == 1 else f"exp{k}")
+        return project / check_run_name(name)
+    return next_run_dir(project, "exp")
 
 
-def _env_factory(rank: int, cfg: TrainConfig, env_cfg: Any, run_dir: Path) -> Callable[[], Any]:
-    """Environment ``rank`` of the run: the env, its trajectory recorder and Monitor, and (outermost)
-    the :class:`~wtkit.rl.checkpoint.EpisodeLog` that lets a checkpoint restore its episode."""
+def train_policy(cfg: TrainConfig, progress: Callable[[int, int, float], None] | None = None) -> TrainResult:
+    """Train a DQN on ``wtkit/TurbineInspection-v0`` and write the run folder.
 
-    def make(detector: Any = None) -> Any:
-        import gymnasium
-        from stable_baselines3.common.monitor import Monitor
+    Everything is checked before the run folder is touched (the config, detector weights, device,
+    ``init_from``, and for ``resume`` the checkpoint, its replay buffer and the run's files). A resumed
+    run takes its settings from the checkpoint (``steps``, ``device``, ``plots`` and the thread counts
+    may change) and continues exactly: its files and final policy are those of an uninterrupted run.
 
-        import wtkit.rl  # noqa: F401  (registers the env)
-        from wtkit.rl.baselines import ConstantObservation
-        from wtkit.rl.recording import TrajectoryRecorder
+    The steps: plan (:func:`~wtkit.rl.train_setup.plan_run`: check, write nothing), set up (the run
+    folder's first writes, the environments, the DQN), learn, save the models, finish (plots and
+    ``summary.json``).
 
-        if cfg.detector_threads:
-            env_cfg_here = dataclasses.replace(env_cfg, detector_threads=cfg.detector_threads)
-        else:
-            env_cfg_here = env_cfg
-        env = gymnasium.make(
-            ENV_ID,
-            perception=cfg.perception,
-            weights=cfg.weights,
-            config=env_cfg_here,
-            detector=detector,
-        )
-        env = TrajectoryRecorder(env, trajectory_path(run_dir, rank), cfg.trajectory_every)
-        env = Monitor(
-            env,
-            str(monitor_path(run_dir, rank)),
-            info_keywords=("is_success",),
-            override_existing=not cfg.resume,
-        )
-        if cfg.constant_obs:
-            env = ConstantObservation(env)
-        return EpisodeLog(env)
-
-    return make
-
-
-def _run_meta(cfg: TrainConfig, env_cfg: Any) -> dict[str, Any]:
-    """The run's ``env_config.json`` (also stored in every policy zip and checkpoint of the run)."""
-    from wtkit import __version__
-
-    return {
-        "env_id": ENV_ID,
-        "wtkit_version": __version__,
-        "perception": cfg.perception,
-        "weights": cfg.weights,
-        "constant_obs": cfg.constant_obs,
-        "env_config": to_mapping(env_cfg),
-        "train": to_mapping(cfg),
-    }
-
-
-def _save_model(model: Any, path: Path, run_meta: dict[str, Any]) -> bytes:
-    """Write an SB3 model's zip (with ``wtkit.json``) atomically to ``path``; return its bytes."""
-    from wtkit.rl.policy_io import policy_meta, policy_zip_bytes
-
-    data = policy_zip_bytes(model, policy_meta(model, run_meta))
-    atomic_write_bytes(path, data)
-    return data
-
-
-# -- the plan: everything checked before the run folder is touched ----------------------------------
-
-
-@dataclass
-class _Plan:
-    """A run checked and ready to start: nothing of it has been written yet."""
-
-    cfg: TrainConfig
-    env_cfg: Any
-    run_dir: Path
-    device: str
-    run_meta: dict[str, Any]
-    probe_env: Any
-    """An environment built with the run's settings (the validation env; it proves the settings work)."""
-    resume: Any = None
-    """The :class:`~wtkit.rl.policy_io.Checkpoint` to continue from."""
-    init_state: dict[str, Any] | None = None
-    """``policy.pth`` of ``init_from``."""
-
-
-def _plan(cfg: TrainConfig) -> _Plan:
-    """Read and check everything a run needs (config, checkpoint, weights, device, init_from, env)."""
-    import gymnasium
-
-    import wtkit.rl  # noqa: F401  (registers the env)
-    from wtkit.detect.weights import select_device
-    from wtkit.rl.policy_io import check_action_set, check_spaces, env_spaces, read_checkpoint, read_policy_file
-
-    run_dir = next_run_dir(Path(cfg.project), cfg.name)
-    ckpt = None
-    if cfg.resume:
-        path = latest_checkpoint(run_dir)
-        if path is None:
-            raise ConfigError(f"resume: no checkpoint in {run_dir / 'checkpoints'} (nothing to resume)")
-        ckpt = read_checkpoint(path)
-        cfg = resume_config(cfg, ckpt.run["train"], path)
-        env_cfg = load_env_config(ckpt.run.get("env_config"))
-        done = int(ckpt.state.get("num_timesteps", 0))
-        if done > cfg.steps:
-            raise ConfigError(f"steps: {path} is at {done} steps, beyond --steps {cfg.steps} (pass a larger --steps)")
-        run_meta = dict(ckpt.run)
-        run_meta["train"] = {**run_meta["train"], "steps": cfg.steps}
-    else:
-        env_cfg = load_env_config(cfg.env_config)
-        run_meta = _run_meta(cfg, env_cfg)
-    device = str(select_device(cfg.device))
-    if cfg.weights is not None:
-        check_detector(cfg.weights)  # readable, with the rotor and blade classes yolo perception reads
-    init = None
-    if cfg.init_from is not None and ckpt is None:
-        try:
-            init = read_policy_file(cfg.init_from)
-            check_spaces(init, *env_spaces())  # before an environment is built for it
-            check_action_set(init.name, init.run_meta, env_cfg.actions)
-        except WtkitError as exc:
-            raise ConfigError(f"init_from: {exc}") from None
-    probe = gymnasium.make(ENV_ID, perception=cfg.perception, weights=cfg.weights, config=env_cfg)
-    try:
-        for what, pf in (("init_from", init), ("resume", ckpt.policy if ckpt else None)):
-            if pf is None:
-                continue
-            try:
-                check_spaces(pf, probe.observation_space, probe.action_space)
-            except WtkitError as exc:
-                raise ConfigError(f"{what}: {exc}") from None
-            if pf.net_arch != tuple(cfg.net_arch):
-                raise ConfigError(
-                    f"{what}: {pf.name} does not fit this run's network (hidden layers {list(pf.net_arch)}, "
-                    f"expected {list(cfg.net_arch)})"
-                )
-        if ckpt is not None:
-            check_training_state(ckpt, cfg)
-            check_run_files(ckpt, run_dir, cfg.n_envs)
-    except BaseException:
-        probe.close()
-        raise
-    return _Plan(cfg, env_cfg, run_dir, device, run_meta, probe, ckpt, init.policy if init else None)
-
-
-def _progress_callback(progress: Callable[[int, int, float], None], total: int) -> Any:
-    """A callback reporting (timesteps, total, steps/s of this call) after every environment step."""
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    class _Progress(BaseCallback):
-        def _on_training_start(self) -> None:
-            self._t0 = time.perf_counter()
-            self._n0 = self.num_timesteps
-
-        def _on_step(self) -> bool:
-            dt = max(time.perf_counter() - self._t0, 1e-9)
-            progress(self.num_timesteps, total, (self.num_timesteps - self._n0) / dt)
-            return True
-
-    return _Progress()
-
-
-# -- the run ----------------------------------------------------------------------------------------
-
-
-def _start_outputs(plan: _Plan) -> None:
-    """The first writes of a run: a fresh run clears what an earlier run of the same name left; a
-    resumed one cuts its files back to the checkpoint (:func:`~wtkit.rl.checkpoint.rewind_run_files`)."""
-    cfg, run_dir, ckpt = plan.cfg, plan.run_dir, plan.resume
-    run_dir.mkdir(parents=True, exist_ok=True)
-    from wtkit.fsio import remove_stale_temps
-
-    remove_stale_temps(run_dir, recursive=True)  # left by a run killed while saving
-    if ckpt is None:
-        stale = [*run_dir.glob("monitor*.csv"), *run_dir.glob("trajectories*.jsonl")]
-        stale += [run_dir / "best_model.zip", run_dir / "validation.csv"]
-        stale += [p for p in (run_dir / "checkpoints").glob("rl_model_*_steps.*")]
-        for path in stale:
-            path.unlink(missing_ok=True)
-    else:
-        rewind_run_files(ckpt, run_dir, cfg.n_envs)
-    atomic_write_json(run_dir / "env_config.json", plan.run_meta)
-
-
-def _build_model(cfg: TrainConfig, venv: Any, device: str, run_dir: Path) -> Any:
-    """The run's stable-baselines3 DQN (seeded with ``cfg.seed``) on ``venv``.
-
-    stable-baselines3 counts ``train_freq`` in vector steps (``n_envs`` transitions each) and runs
-    ``gradient_steps`` per round; the run's values count transitions, so the updates per transition
-    (the replay ratio) stay those of one environment.
+    Args:
+        cfg: the run.
+        progress: called after every environment step with (timesteps, total, steps/s).
     """
-    from stable_baselines3 import DQN
+    import torch
 
-    train_freq, gradient_steps = sb3_schedule(cfg.train_freq, cfg.gradient_steps, cfg.n_envs)
+    from wtkit.rl.train_setup import plan_run
 
-    return DQN(
-        "MlpPolicy",
-        venv,
-        learning_rate=cfg.learning_rate,
-        buffer_size=cfg.buffer_size,
-        learning_starts=cfg.learning_starts,
-        batch_size=cfg.batch_size,
-        train_freq=train_freq,
-        gradient_steps=gradient_steps,
-        target_update_interval=cfg.target_update_interval,
-        exploration_fraction=cfg.exploration_fraction,
-        exploration_initial_eps=cfg.exploration_initial_eps,
-        exploration_final_eps=cfg.exploration_final_eps,
-        gamma=cfg.gamma,
-        n_steps=cfg.n_steps,
-        max_grad_norm=cfg.max_grad_norm,
-        policy_kwargs={"net_arch": list(cfg.net_arch)},
-        tensorboard_log=str(run_dir / "tb"),
-        seed=cfg.seed,
-        device=device,
-        verbose=0,
-    )
+    torch.set_num_threads(cfg.torch_threads)
+    plan = plan_run(cfg, run_dir_for(Path(cfg.project), cfg.name))
+    venv = None
+    try:
+        venv, model = _setup(plan)
+        n0 = model.num_timesteps
+        wall = _learn(model, plan, progress)
+        model_path = _save_models(model, plan)
+    finally:
+        if venv is not None:
+            venv.close()
+        plan.probe_env.close()
+    return _finish(plan, model, model_path, wall, model.num_timesteps - n0)
 
 
-def sb3_schedule(train_freq: int, gradient_steps: int, n_envs: int) -> tuple[int, int]:
-    """stable-baselines3's (train_freq in vector steps, gradient_steps) for ``gradient_steps`` updates
-    per ``train_freq`` transitions with ``n_envs`` environments."""
-    freq = max(1, train_freq // n_envs)
-    return freq, max(1, round(gradient_steps * freq * n_envs / train_freq))
+def _setup(plan: RunPlan) -> tuple[Any, Any]:
+    """The run folder's first writes, then the training environments and the DQN on them, put back at
+    the checkpoint of a resumed run or started from ``init_from``'s network; returns (venv, model)."""
+    from wtkit.rl.policy_io import load_policy_state
+    from wtkit.rl.train_setup import build_model, make_venv, start_outputs
+
+    cfg, ckpt = plan.cfg, plan.resume
+    start_outputs(plan)
+    venv = make_venv(plan)
+    try:
+        model = build_model(cfg, venv, plan.device, plan.run_dir)
+        if ckpt is not None:
+            restore_training_state(model, venv, ckpt)
+            log.info("resuming %s at %d steps", ckpt.path, model.num_timesteps)
+        elif plan.init_state is not None:
+            load_policy_state(model, plan.init_state, f"init_from: {cfg.init_from}")
+    except BaseException:
+        venv.close()
+        raise
+    return venv, model
 
 
-def _make_venv(plan: _Plan) -> Any:
-    """The run's training environments: in this process for one, else in worker processes that
-    batch their environments' perception (:class:`~wtkit.rl.vec.GroupedVecEnv`)."""
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    from wtkit.rl.vec import GroupedVecEnv
-
-    cfg = plan.cfg
-    factories = [_env_factory(i, cfg, plan.env_cfg, plan.run_dir) for i in range(cfg.n_envs)]
-    if len(factories) == 1:
-        return DummyVecEnv(factories)
-    make_detector = None
-    if cfg.perception == "yolo":
-        from wtkit.rl.env import make_detector as _make_detector
-
-        make_detector = functools.partial(_make_detector, cfg.weights, plan.env_cfg)
-    return GroupedVecEnv(factories, env_workers(len(factories)), make_detector, threads=1)
-
-
-def _learn(model: Any, plan: _Plan, progress: Callable[[int, int, float], None] | None) -> float:
+def _learn(model: Any, plan: RunPlan, progress: Callable[[int, int, float], None] | None) -> float:
     """Train ``model`` up to ``steps`` with the run's callbacks; return the wall time of it (s)."""
     from stable_baselines3.common.callbacks import CallbackList
+
+    from wtkit.rl.callbacks import CheckpointCallback, ProgressCallback, ValidationCallback
 
     cfg, run_dir, ckpt = plan.cfg, plan.run_dir, plan.resume
     validation = None
@@ -475,11 +275,11 @@ def _learn(model: Any, plan: _Plan, progress: Callable[[int, int, float], None] 
         if cfg.n_envs > 1 and cfg.eval_every <= cfg.steps:  # validation episodes several at a time
             n_val = min(cfg.n_envs, cfg.eval_episodes)
             val_env = val_venv = grouped_inspection_envs(n_val, cfg.perception, cfg.weights, plan.env_cfg)
-        validation = validation_callback(cfg, val_env, run_dir, save_best, restored)
+        validation = ValidationCallback(cfg, val_env, run_dir, save_best, restored)
     callbacks = [validation] if validation is not None else []
     if progress is not None:
-        callbacks.append(_progress_callback(progress, cfg.steps))
-    callbacks.append(checkpoint_callback(cfg, run_dir, plan.run_meta, validation, ckpt))  # last: sets the RNGs
+        callbacks.append(ProgressCallback(progress, cfg.steps))
+    callbacks.append(CheckpointCallback(cfg, run_dir, plan.run_meta, validation, ckpt))  # last: sets the RNGs
     remaining = cfg.steps - model.num_timesteps
     t0 = time.perf_counter()
     try:
@@ -497,48 +297,24 @@ def _learn(model: Any, plan: _Plan, progress: Callable[[int, int, float], None] 
     return time.perf_counter() - t0
 
 
-def train_policy(cfg: TrainConfig, progress: Callable[[int, int, float], None] | None = None) -> TrainResult:
-    """Train a DQN on ``wtkit/TurbineInspection-v0`` and write the run folder.
+def _save_model(model: Any, path: Path, run_meta: dict[str, Any]) -> bytes:
+    """Write an SB3 model's zip (with ``wtkit.json``) atomically to ``path``; return its bytes."""
+    from wtkit.rl.policy_io import policy_meta, policy_zip_bytes
 
-    Everything is checked before the run folder is touched (the config, detector weights, device,
-    ``init_from``, and for ``resume`` the checkpoint, its replay buffer and the run's files). A resumed
-    run takes its settings from the checkpoint (``steps``, ``device``, ``plots`` and the thread counts
-    may change) and continues exactly: its files and final policy are those of an uninterrupted run.
-
-    Args:
-        cfg: the run.
-        progress: called after every environment step with (timesteps, total, steps/s).
-    """
-    import torch
-
-    from wtkit.rl.policy_io import load_policy_state
-
-    torch.set_num_threads(cfg.torch_threads)
-    plan = _plan(cfg)
-    cfg, run_dir, ckpt = plan.cfg, plan.run_dir, plan.resume
-    venv = None
-    try:
-        _start_outputs(plan)
-        venv = _make_venv(plan)
-        model = _build_model(cfg, venv, plan.device, run_dir)
-        if ckpt is not None:
-            restore_training_state(model, venv, ckpt)
-            log.info("resuming %s at %d steps", ckpt.path, model.num_timesteps)
-        elif plan.init_state is not None:
-            load_policy_state(model, plan.init_state, f"init_from: {cfg.init_from}")
-        n0 = model.num_timesteps
-        wall = _learn(model, plan, progress)
-        last = _save_model(model, run_dir / "last_model.zip", plan.run_meta)
-        best = run_dir / "best_model.zip"
-        model_path = atomic_write_bytes(run_dir / "model.zip", best.read_bytes() if best.is_file() else last)
-    finally:
-        if venv is not None:
-            venv.close()
-        plan.probe_env.close()
-    return _finish(plan, model, model_path, wall, model.num_timesteps - n0)
+    data = policy_zip_bytes(model, policy_meta(model, run_meta))
+    atomic_write_bytes(path, data)
+    return data
 
 
-def _finish(plan: _Plan, model: Any, model_path: Path, wall: float, done: int) -> TrainResult:
+def _save_models(model: Any, plan: RunPlan) -> Path:
+    """``last_model.zip`` (the model as trained) and ``model.zip`` (the best validated one, else the last)."""
+    run_dir = plan.run_dir
+    last = _save_model(model, run_dir / "last_model.zip", plan.run_meta)
+    best = run_dir / "best_model.zip"
+    return atomic_write_bytes(run_dir / "model.zip", best.read_bytes() if best.is_file() else last)
+
+
+def _finish(plan: RunPlan, model: Any, model_path: Path, wall: float, done: int) -> TrainResult:
     """Plots and ``summary.json`` of a trained run (``done``: the steps this call trained)."""
     cfg, run_dir, ckpt = plan.cfg, plan.run_dir, plan.resume
     rew = [e["r"] for e in model.ep_info_buffer]

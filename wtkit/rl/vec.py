@@ -8,7 +8,7 @@ each vector step first flies every environment's action and captures its frame
 frames, then finishes every step with its detections. Everything else is the environment's own
 ``step``: every wrapper (Monitor, trajectory recorder, episode log) sees an ordinary step, and the
 results are those of the unbatched path up to the detector's floating-point rounding, which depends
-on the batch size (boxes agree within about 1e-4 px; ``tests/test_rl_vec.py``).
+on the batch size (boxes agree within about 1e-4 px; ``tests/rl/test_rl_vec.py``).
 
 - :class:`BatchedPerceptionVecEnv`: a stable-baselines3 ``DummyVecEnv`` for training.
 - :class:`GroupedVecEnv`: such groups of environments in worker processes, one per core.
@@ -59,6 +59,12 @@ class BatchedPerceptionVecEnv(DummyVecEnv):
         _perceive_batch(self.envs, self.actions, self.detector, self.threads)
         return super().step_wait()
 
+    def reset_each(self, seeds: Sequence[int | None], options: Sequence[dict[str, Any]]) -> Any:
+        """``reset()`` with a seed and reset options per environment (None and ``{}``: none), the next
+        reset's as ``seed()`` and ``set_options()`` would set them (a :class:`GroupedVecEnv` worker's)."""
+        self._seeds, self._options = list(seeds), list(options)
+        return self.reset()
+
 
 def _group_worker(remote: Any, parent_remote: Any, payload: Any) -> None:
     """A worker process: one :class:`BatchedPerceptionVecEnv` of its environments, driven by ``remote``."""
@@ -76,8 +82,7 @@ def _group_worker(remote: Any, parent_remote: Any, payload: Any) -> None:
                 venv.step_async(np.asarray(data))
                 remote.send((*venv.step_wait(), list(venv.reset_infos)))
             elif cmd == "reset":
-                venv._seeds, venv._options = list(data[0]), list(data[1])
-                obs = venv.reset()
+                obs = venv.reset_each(data[0], data[1])
                 remote.send((obs, list(venv.reset_infos)))
             elif cmd == "env_method":
                 name, args, kwargs, idx = data
@@ -233,7 +238,7 @@ def env_workers(n_envs: int) -> int:
 def grouped_inspection_envs(n_envs: int, perception: str, weights: Any, env_cfg: Any) -> GroupedVecEnv:
     """``n_envs`` plain inspection environments in :func:`env_workers` processes, each batching its
     environments' detector (for evaluation and validation)."""
-    from wtkit.rl.env import make_detector
+    from wtkit.rl.sensing import make_detector
 
     fn = functools.partial(inspection_env, perception=perception, weights=weights, config=env_cfg)
     make = functools.partial(make_detector, weights, env_cfg) if perception == "yolo" else None

@@ -1,4 +1,6 @@
-"""Procedural pybullet wind-turbine scene: configuration, sampling, world building and rendering.
+"""Procedural pybullet wind-turbine scene: configuration, sampling, world building and rendering,
+and the sensors and rigid-body drone of the inspection environment (the only package that talks to
+pybullet; it is imported on first use).
 
 Typical use::
 
@@ -21,6 +23,8 @@ from wtkit.sim.config import (
     TurbineConfig,
     load_scene_config,
 )
+from wtkit.sim.drone import Drone, DroneConfig, Kinematics, Wind, WindConfig
+from wtkit.sim.frame import CLASS_NAMES, Frame, SceneObject
 from wtkit.sim.params import (
     GroundParams,
     HazeParams,
@@ -30,23 +34,29 @@ from wtkit.sim.params import (
     TurbineParams,
     sample_scene,
 )
-from wtkit.sim.simulator import CLASS_NAMES, Frame, SceneObject, Simulator
+from wtkit.sim.sensors import BodyImage, MainTurbine
+from wtkit.sim.simulator import Simulator
 from wtkit.sim.world import BladeInfo, TurbineInfo
 
 __all__ = [
     "CLASS_NAMES",
     "DEFAULT_SCENE_YAML",
     "BladeInfo",
+    "BodyImage",
     "CameraConfig",
     "CameraParams",
     "DistractorConfig",
+    "Drone",
+    "DroneConfig",
     "EffectsConfig",
     "EnvironmentConfig",
     "Frame",
     "GroundParams",
     "HazeParams",
+    "Kinematics",
     "LightConfig",
     "LightParams",
+    "MainTurbine",
     "SceneConfig",
     "SceneObject",
     "SceneParams",
@@ -56,6 +66,8 @@ __all__ = [
     "TurbineConfig",
     "TurbineInfo",
     "TurbineParams",
+    "Wind",
+    "WindConfig",
     "load_scene_config",
     "sample_scene",
 ]

@@ -2,25 +2,24 @@
 
 from __future__ import annotations
 
-import contextlib
-import dataclasses
-import functools
 import logging
-import os
-import sys
+import math
 import time
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from wtkit.errors import ConfigError
-from wtkit.sim.background import BackgroundBank, background, ground_depth
-from wtkit.sim.camera import CameraParams, sphere_in_view
+from wtkit.sim.background import BackgroundBank, background
+from wtkit.sim.bullet import load_pybullet, quiet_c_output
+from wtkit.sim.camera import CameraParams, linear_depth, sphere_in_view
 from wtkit.sim.config import SceneConfig
+from wtkit.sim.drone import Drone, DroneConfig, Wind, configure_physics
 from wtkit.sim.effects import apply_effects, build_effects, haze_pixels
+from wtkit.sim.frame import DepthImage, Frame, SceneObject
+from wtkit.sim.geometry import TurbineGeometry
 from wtkit.sim.params import SceneParams, hub_position
+from wtkit.sim.sensors import BodyImage, MainTurbine
 from wtkit.sim.shadows import shadow_factor, shadow_mask
 from wtkit.sim.silhouette import rasterise_groups
 from wtkit.sim.world import (
@@ -35,58 +34,11 @@ from wtkit.sim.world import (
     create_part,
     rotor_frame,
     turbine_parts,
-    unit_shape,
 )
 
 log = logging.getLogger(__name__)
 
 
-@contextlib.contextmanager
-def _quiet_c_output() -> Iterator[None]:
-    """Send what C code writes to file descriptors 1 and 2 to /dev/null for the block.
-
-    pybullet's module initialisation prints ``pybullet build time: ...``; library code prints
-    nothing. Python-level output is flushed before and is not affected afterwards.
-    """
-    saved: list[tuple[int, int]] = []
-    try:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        devnull = os.open(os.devnull, os.O_WRONLY)
-    except (OSError, ValueError, AttributeError):
-        yield
-        return
-    try:
-        for fd in (1, 2):
-            with contextlib.suppress(OSError):
-                saved.append((fd, os.dup(fd)))
-                os.dup2(devnull, fd)
-        yield
-    finally:
-        with contextlib.suppress(OSError, AttributeError):
-            import ctypes
-
-            ctypes.CDLL(None).fflush(None)  # C stdio buffers still holding the banner
-        for fd, copy in saved:
-            os.dup2(copy, fd)
-            os.close(copy)
-        os.close(devnull)
-
-
-def _pybullet():
-    """pybullet, imported on first use (it loads a large module)."""
-    import pybullet
-
-    return pybullet
-
-
-def import_pybullet():
-    """pybullet, imported without the build-time banner its C module prints on first import."""
-    with _quiet_c_output():
-        return _pybullet()
-
-
-CLASS_NAMES = ("rotor", "blade", "tower")
 BACKGROUND_SCALE = 4  # sky and ground are computed at 1/4 resolution and resized (they are smooth)
 LOD_ROTOR_PX = 150.0  # distractors whose rotor looks smaller than this (params.camera) get coarse meshes
 _LOCAL_PART = {
@@ -98,64 +50,13 @@ _LOCAL_PART = {
 }
 
 
-@dataclass(frozen=True)
-class SceneObject:
-    """One labelled object of a frame.
-
-    Attributes:
-        category: ``"rotor"``, ``"blade"`` or ``"tower"`` (class id = index in ``CLASS_NAMES``).
-        turbine: turbine index (0 = main).
-        blade: blade index 0-2 for blades, else None.
-        part_ids: ``Frame.seg`` values belonging to the object (rotor = hub + 3 blades; tower
-            includes the offshore transition piece).
-        amodal_box: (x1, y1, x2, y2) float pixels of the full silhouette (may extend outside).
-        amodal_px: silhouette pixels including those outside the frame.
-        amodal_px_in_frame: silhouette pixels inside the frame (occlusion ignored).
-    """
-
-    category: str
-    turbine: int
-    blade: int | None
-    part_ids: tuple[int, ...]
-    amodal_box: tuple[float, float, float, float]
-    amodal_px: int
-    amodal_px_in_frame: int
-
-    @property
-    def class_id(self) -> int:
-        return CLASS_NAMES.index(self.category)
-
-
-@dataclass
-class Frame:
-    """A rendered, labelled image.
-
-    Attributes:
-        rgb: (H, W, 3) uint8 RGB.
-        depth: (H, W) float32 planar z-depth (m); ground/sea included, ``inf`` where sky. Computed
-            on first access (labels and images do not need it).
-        seg: (H, W) int32 part id, -1 = sky/ground/sea/unlabelled.
-        objects: labelled objects (those with at least one silhouette pixel in the frame).
-        camera: the camera used.
-        timings: seconds per stage (``build``, ``render``, ``post``, ``labels``, ``effects``, ``total``).
-    """
-
-    rgb: np.ndarray
-    _depth: np.ndarray | Callable[[], np.ndarray] = dataclasses.field(repr=False)
-    seg: np.ndarray
-    objects: list[SceneObject]
-    camera: CameraParams
-    timings: dict[str, float]
-
-    @property
-    def depth(self) -> np.ndarray:
-        if callable(self._depth):
-            self._depth = self._depth()
-        return self._depth
-
-
 class Simulator:
     """Owns one pybullet DIRECT client; builds worlds from :class:`SceneParams` and renders them.
+
+    Besides labelled frames (:meth:`render`, :meth:`render_view`) it offers the sensors a drone in
+    the same world needs: :meth:`body_image` (bare depth and body ids of any camera),
+    :attr:`main_turbine`, :meth:`closest_distance` between bodies, and the drone itself
+    (:meth:`configure_physics`, :meth:`add_drone`, :meth:`remove_body`).
 
     Args:
         cfg: scene configuration (texture bank size/seed and sensor effects are read from it).
@@ -169,8 +70,8 @@ class Simulator:
             raise ConfigError(f"image size: {width}x{height} (expected positive width and height in pixels)")
         self.cfg = cfg
         self.width, self.height = int(width), int(height)
-        with _quiet_c_output():  # pybullet prints "pybullet build time: ..." when imported
-            p = _pybullet()
+        with quiet_c_output():  # pybullet prints "pybullet build time: ..." when imported
+            p = load_pybullet()
             self._p = p
             self.client: int = p.connect(p.DIRECT)
         self._closed = False
@@ -180,7 +81,8 @@ class Simulator:
         self.params: SceneParams | None = None
         self._lut = np.full(256, -1, np.int32)
         self._parts: list[list[tuple[str, object]]] = []  # per turbine: (name, PartSpec)
-        self._geometry: list[_TurbineGeometry | None] = []
+        self._geometry: list[TurbineGeometry | None] = []
+        self._main: MainTurbine | None = None
 
     # -- lifecycle -------------------------------------------------------------------------
     def close(self) -> None:
@@ -254,7 +156,22 @@ class Simulator:
         for uid, pid in body_to_part.items():
             lut[uid] = pid
         self._lut = lut
+        self._main = None
         return self.turbines
+
+    @property
+    def main_turbine(self) -> MainTurbine:
+        """The built world's main turbine (``turbines[0]``), frozen: hub, rotor axis, pitch, body ids."""
+        if not self.turbines:
+            raise RuntimeError("Simulator.main_turbine needs a world: call build(params) first")
+        if self._main is None:
+            self._main = MainTurbine.of(self.turbines[0])
+        return self._main
+
+    @property
+    def turbine_body_ids(self) -> tuple[int, ...]:
+        """Body ids of every part of every built turbine (what the drone can collide with)."""
+        return tuple(int(b) for t in self.turbines for b in t.body_ids.values())
 
     # -- rendering -------------------------------------------------------------------------
     def camera_image(self, camera: CameraParams, shadow: bool | None = None) -> tuple:
@@ -281,6 +198,17 @@ class Simulator:
             physicsClientId=self.client,
             **kw,
         )
+
+    def body_image(self, camera: CameraParams, rgb: bool = False) -> BodyImage:
+        """The bare render of ``camera`` without shadows: the bodies' planar depth (inf where none) and
+        pybullet body ids (-1 where none), and with ``rgb`` the bare RGB image (:class:`BodyImage`)."""
+        _, _, rgba, zbuf, seg_raw = self.camera_image(camera, shadow=False)
+        h, w = camera.height, camera.width
+        seg = np.asarray(seg_raw, dtype=np.int32).reshape(h, w)
+        zbuf = np.asarray(zbuf, dtype=np.float32).reshape(h, w)
+        depth = np.where(seg >= 0, linear_depth(zbuf, camera.near, camera.far), np.inf).astype(np.float32)
+        image = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy() if rgb else None
+        return BodyImage(depth, seg, image)
 
     def render(self, params: SceneParams) -> Frame:
         """Build the world of ``params`` and render ``params.camera`` with all post-processing."""
@@ -345,14 +273,39 @@ class Simulator:
             "effects": t4 - t3,
             "total": t4 - t0,
         }
-        depth = _DepthImage(camera, body_idx, body_depth)
+        depth = DepthImage(camera, body_idx, body_depth)
         return Frame(np.ascontiguousarray(rgb), depth, seg, objects, camera, timings)
 
-    def _turbine_geometry(self, ti: int) -> _TurbineGeometry:
+    # -- physics: the drone in the same world ------------------------------------------------
+    def configure_physics(self, cfg: DroneConfig) -> None:
+        """Gravity and the time stepping of the drone's controller and physics (after each :meth:`build`)."""
+        configure_physics(self.client, cfg)
+
+    def add_drone(
+        self, cfg: DroneConfig, position: tuple[float, float, float], yaw: float, wind: Wind | None = None
+    ) -> Drone:
+        """A new drone body (a sphere of ``cfg.radius_m``) at ``position`` heading ``yaw``, with its controller."""
+        return Drone(self.client, cfg, position, yaw, wind)
+
+    def remove_body(self, body: int) -> None:
+        """Remove a body (e.g. a drone's, ``drone.body``) from the world."""
+        self._p.removeBody(int(body), physicsClientId=self.client)
+
+    def closest_distance(self, body: int, others: tuple[int, ...] | np.ndarray, max_distance_m: float) -> float:
+        """Smallest surface-to-surface distance (m) between ``body`` and any of ``others`` (negative when
+        they interpenetrate); inf when none lies within ``max_distance_m``."""
+        p = self._p
+        best = math.inf
+        for b in others:
+            for pt in p.getClosestPoints(int(body), int(b), distance=max_distance_m, physicsClientId=self.client):
+                best = min(best, pt[8])
+        return best
+
+    def _turbine_geometry(self, ti: int) -> TurbineGeometry:
         """World vertices and convex pieces of turbine ``ti`` (computed once per build, on first use)."""
         geo = self._geometry[ti]
         if geo is None:
-            geo = _TurbineGeometry.of(self._parts[ti])
+            geo = TurbineGeometry.of(self._parts[ti])
             self._geometry[ti] = geo
         return geo
 
@@ -429,72 +382,3 @@ class Simulator:
                 continue
             out.append(SceneObject(cat, ti, blade, pids, sil.box, sil.px, sil.px_in_frame))
         return out
-
-
-@dataclass(frozen=True)
-class _DepthImage:
-    """Deferred full-resolution depth: the ground plane's depth with the bodies' depth inserted."""
-
-    camera: CameraParams
-    body_idx: np.ndarray
-    body_depth: np.ndarray
-
-    def __call__(self) -> np.ndarray:
-        depth = ground_depth(self.camera)
-        depth.reshape(-1)[self.body_idx] = self.body_depth
-        return depth
-
-
-@dataclass(frozen=True)
-class _TurbineGeometry:
-    """One turbine's parts in world space, for silhouettes and ground shadows.
-
-    Attributes:
-        vertices: (N, 3) world vertices of all parts (m), part after part.
-        pieces: per part name, (P, 2) ``[start, stop)`` ranges of ``vertices`` whose convex hulls
-            cover the part (pieces are consecutive mesh rings, hence contiguous).
-        coarse_pieces: fewer, looser index groups of all parts (ground shadows).
-    """
-
-    vertices: np.ndarray
-    pieces: dict[str, np.ndarray]
-    coarse_pieces: tuple[np.ndarray, ...]
-
-    @property
-    def labelled(self) -> tuple[str, ...]:
-        """The parts that belong to a labelled object (all but the nacelle), in a fixed order."""
-        return tuple(n for n in ("hub", "blade0", "blade1", "blade2", "tower", "tp") if n in self.pieces)
-
-    @functools.cached_property
-    def labelled_pieces(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(ranges (P, 2), owner (P,))``: the pieces of :attr:`labelled` parts and their part index."""
-        names = self.labelled
-        ranges = np.concatenate([self.pieces[n] for n in names])
-        owner = np.repeat(np.arange(len(names)), [len(self.pieces[n]) for n in names])
-        return ranges, owner
-
-    @classmethod
-    def of(cls, parts: list[tuple[str, object]]) -> _TurbineGeometry:
-        verts, pieces, coarse, offset = [], {}, [], 0
-        for name, part in parts:
-            v = part.world_vertices()
-            verts.append(v)
-            fine, loose = _piece_ranges(part.shape.key, part.shape.lod)
-            pieces[name] = fine + offset
-            coarse.append(loose + offset)
-            offset += len(v)
-        loose_all = np.concatenate(coarse)
-        return cls(np.concatenate(verts), pieces, tuple(np.arange(a, b) for a, b in loose_all.tolist()))
-
-
-@functools.cache
-def _piece_ranges(key: tuple, lod: int) -> tuple[np.ndarray, np.ndarray]:
-    """``[start, stop)`` vertex ranges (P, 2) of a unit shape's fine and coarse convex pieces."""
-    shape = unit_shape(key, lod)
-
-    def ranges(pieces: tuple[np.ndarray, ...]) -> np.ndarray:
-        out = np.array([(int(idx[0]), int(idx[-1]) + 1) for idx in pieces], np.int64).reshape(-1, 2)
-        out.setflags(write=False)
-        return out
-
-    return ranges(shape.pieces), ranges(shape.coarse_pieces)

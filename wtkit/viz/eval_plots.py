@@ -1,22 +1,86 @@
 """Evaluation plots (matplotlib, Agg): precision-recall curves, F1-confidence curve, confusion
 matrix, and example images with ground truth beside predictions.
 
-Curves and the confusion matrix follow the YOLOv5 protocol (:mod:`wtkit.eval.yolo_protocol`).
+These functions draw what they are given (plain arrays in the dataclasses below); what to draw is
+computed by :mod:`wtkit.eval.plots` (the YOLOv5 protocol's curves and confusion matrix).
 """
 
 from __future__ import annotations
 
 import io
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from wtkit.eval.inputs import GroundTruth, Predictions
-from wtkit.eval.metrics import EvalResult
-from wtkit.eval.yolo_protocol import confusion_matrix
 from wtkit.fsio import atomic_write_bytes
 
 _COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
+
+
+@dataclass(frozen=True)
+class PrCurves:
+    """Precision-recall curves (IoU 0.5) of the classes with ground truth.
+
+    Attributes:
+        recall: [m] the recall grid.
+        precision: [k, m] precision of each class at ``recall``.
+        names: [k] the class names.
+        ap50: [k] AP@.5 of each class (in the legend).
+        mean_precision: [m] mean over the classes (None when there are none).
+        map50: mAP@.5 (in the legend).
+    """
+
+    recall: np.ndarray
+    precision: np.ndarray
+    names: tuple[str, ...]
+    ap50: tuple[float, ...]
+    mean_precision: np.ndarray | None
+    map50: float
+
+
+@dataclass(frozen=True)
+class F1Curves:
+    """F1 against confidence of the classes with ground truth.
+
+    Attributes:
+        confidence: [m] the confidence grid.
+        f1: [k, m] F1 of each class at ``confidence``.
+        names: [k] the class names.
+        mean_f1: [m] mean over the classes (None when there are none: nothing else is drawn).
+        best_conf: the confidence of the reported precision and recall (dashed line).
+        best_f1: the mean F1 reported at ``best_conf`` (in the title).
+        marker_f1: height of the mean curve's marker at ``best_conf``.
+    """
+
+    confidence: np.ndarray
+    f1: np.ndarray
+    names: tuple[str, ...]
+    mean_f1: np.ndarray | None
+    best_conf: float
+    best_f1: float
+    marker_f1: float
+
+
+@dataclass(frozen=True)
+class ExampleImage:
+    """One image of ``examples.png``: its file, ground truth and predictions (boxes xyxy pixels).
+
+    Attributes:
+        path: the image file (a row stays empty when it cannot be read).
+        title: the image id.
+        gt_boxes, gt_classes: [n, 4], [n] labelled boxes.
+        boxes, conf, classes: [p, 4], [p], [p] predictions (those from the plot's ``conf`` are drawn).
+    """
+
+    path: Path
+    title: str
+    gt_boxes: np.ndarray
+    gt_classes: np.ndarray
+    boxes: np.ndarray
+    conf: np.ndarray
+    classes: np.ndarray
 
 
 def _figure(*args, **kwargs):
@@ -34,21 +98,26 @@ def _save(fig, path: Path) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
-def plot_pr_curves(result: EvalResult, path: Path) -> Path:
+def plot_pr_curves(curves: PrCurves, path: Path) -> Path:
     """Precision-recall curve (IoU 0.5) of every class with ground truth, and their mean."""
-    s = result.yolo.stats
     fig = _figure(figsize=(7, 5.5), dpi=120, layout="constrained")
     ax = fig.add_subplot()
-    for i, c in enumerate(s.classes):
+    for i, name in enumerate(curves.names):
         ax.plot(
-            s.px,
-            s.pr_curve[i],
+            curves.recall,
+            curves.precision[i],
             lw=1.5,
             color=_COLORS[i % len(_COLORS)],
-            label=f"{result.names[c]}  AP@.5 {s.ap[i, 0]:.3f}",
+            label=f"{name}  AP@.5 {curves.ap50[i]:.3f}",
         )
-    if len(s.classes):
-        ax.plot(s.px, s.pr_curve.mean(0), lw=3, color="black", label=f"all classes  mAP@.5 {result.yolo.map50:.3f}")
+    if curves.mean_precision is not None:
+        ax.plot(
+            curves.recall,
+            curves.mean_precision,
+            lw=3,
+            color="black",
+            label=f"all classes  mAP@.5 {curves.map50:.3f}",
+        )
     ax.set(
         xlabel="Recall",
         ylabel="Precision",
@@ -61,40 +130,34 @@ def plot_pr_curves(result: EvalResult, path: Path) -> Path:
     return _save(fig, path)
 
 
-def plot_f1_curve(result: EvalResult, path: Path) -> Path:
+def plot_f1_curve(curves: F1Curves, path: Path) -> Path:
     """F1 against confidence for every class with ground truth; the mean's best point marked."""
-    s = result.yolo.stats
     fig = _figure(figsize=(7, 5.5), dpi=120, layout="constrained")
     ax = fig.add_subplot()
-    for i, c in enumerate(s.classes):
-        ax.plot(s.px, s.f1_curve[i], lw=1.5, color=_COLORS[i % len(_COLORS)], label=result.names[c])
+    for i, name in enumerate(curves.names):
+        ax.plot(curves.confidence, curves.f1[i], lw=1.5, color=_COLORS[i % len(_COLORS)], label=name)
     title = "F1 against confidence"
-    if len(s.classes):
-        mean = s.f1_curve.mean(0)
-        ax.plot(s.px, mean, lw=3, color="black", label="all classes")
-        ax.axvline(s.best_conf, color="gray", ls="--", lw=1)
-        ax.plot([s.best_conf], [mean[int(np.argmin(np.abs(s.px - s.best_conf)))]], "o", color="black")
-        title += f"\nbest mean F1 {result.yolo.f1:.3f} at confidence {s.best_conf:.3f} (dashed)"
+    if curves.mean_f1 is not None:
+        ax.plot(curves.confidence, curves.mean_f1, lw=3, color="black", label="all classes")
+        ax.axvline(curves.best_conf, color="gray", ls="--", lw=1)
+        ax.plot([curves.best_conf], [curves.marker_f1], "o", color="black")
+        title += f"\nbest mean F1 {curves.best_f1:.3f} at confidence {curves.best_conf:.3f} (dashed)"
     ax.set(xlabel="Confidence", ylabel="F1", xlim=(0, 1), ylim=(0, 1.02), title=title)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=9)
     return _save(fig, path)
 
 
-def dataset_confusion_matrix(
-    gt: GroundTruth, preds: Predictions, nc: int, conf: float = 0.25, iou_thres: float = 0.45
-) -> np.ndarray:
-    """Sum of :func:`~wtkit.eval.yolo_protocol.confusion_matrix` over every image: int [nc+1, nc+1]."""
-    m = np.zeros((nc + 1, nc + 1), np.int64)
-    for i in range(len(gt)):
-        gb, gc = gt.image(i)
-        db, dconf, dc = preds.image(i)
-        m += confusion_matrix(gb, gc, db, dconf, dc, nc, conf=conf, iou_thres=iou_thres)
-    return m
+def plot_confusion_matrix(matrix: np.ndarray, names: Sequence[str], path: Path, conf: float = 0.25) -> Path:
+    """Confusion matrix, each column (true class) normalised to 1, with counts in the cells.
 
-
-def plot_confusion_matrix(matrix: np.ndarray, names: tuple[str, ...], path: Path, conf: float = 0.25) -> Path:
-    """Confusion matrix, each column (true class) normalised to 1, with counts in the cells."""
+    Args:
+        matrix: int [nc + 1, nc + 1] counts, rows predicted, columns true; the last row and column
+            are the background (spurious detections, missed labels).
+        names: [nc] class names.
+        path: the PNG written.
+        conf: the confidence the detections were counted from (in the title).
+    """
     labels = [*names, "background"]
     n = len(labels)
     col = matrix.sum(0, keepdims=True)
@@ -149,46 +212,23 @@ def _draw(ax, img: np.ndarray, boxes: np.ndarray, classes: np.ndarray, names, co
 
 
 def plot_examples(
-    gt: GroundTruth, preds: Predictions, names: tuple[str, ...], path: Path, n: int = 4, conf: float = 0.25
-) -> Path | None:
-    """Up to ``n`` images (evenly spread over the split): ground truth left, predictions right."""
+    examples: Sequence[ExampleImage], names: Sequence[str], path: Path, conf: float = 0.25
+) -> Path:
+    """One row per example: ground truth left, predictions from confidence ``conf`` right."""
     import cv2
 
-    if not len(gt) or any(p is None for p in gt.paths):
-        return None
-    picks = sorted(set(np.linspace(0, len(gt) - 1, min(n, len(gt))).round().astype(int).tolist()))
-    fig = _figure(figsize=(11, 3.9 * len(picks)), dpi=110, layout="constrained")
-    axes = fig.subplots(len(picks), 2, squeeze=False)
-    for row, i in enumerate(picks):
-        img = cv2.imread(str(gt.paths[i]), cv2.IMREAD_COLOR)
+    if not examples:
+        raise ValueError("plot_examples: no example to draw")
+    fig = _figure(figsize=(11, 3.9 * len(examples)), dpi=110, layout="constrained")
+    axes = fig.subplots(len(examples), 2, squeeze=False)
+    for row, ex in enumerate(examples):
+        img = cv2.imread(str(ex.path), cv2.IMREAD_COLOR)
         if img is None:
             continue
         img = img[:, :, ::-1]
-        gb, gc = gt.image(i)
-        db, dconf, dc = preds.image(i)
-        keep = dconf >= conf
-        _draw(axes[row, 0], img, gb, gc, names)
-        axes[row, 0].set_title(f"{gt.stems[i]}: ground truth ({len(gc)})", fontsize=10)
-        _draw(axes[row, 1], img, db[keep], dc[keep], names, dconf[keep])
-        axes[row, 1].set_title(f"{gt.stems[i]}: predictions, conf >= {conf:g} ({int(keep.sum())})", fontsize=10)
+        keep = ex.conf >= conf
+        _draw(axes[row, 0], img, ex.gt_boxes, ex.gt_classes, names)
+        axes[row, 0].set_title(f"{ex.title}: ground truth ({len(ex.gt_classes)})", fontsize=10)
+        _draw(axes[row, 1], img, ex.boxes[keep], ex.classes[keep], names, ex.conf[keep])
+        axes[row, 1].set_title(f"{ex.title}: predictions, conf >= {conf:g} ({int(keep.sum())})", fontsize=10)
     return _save(fig, path)
-
-
-def save_eval_plots(out_dir: str | Path, gt: GroundTruth, preds: Predictions, result: EvalResult) -> list[Path]:
-    """Write ``pr_curve.png``, ``f1_curve.png``, ``confusion_matrix.png`` and ``examples.png``.
-
-    Returns:
-        The files written.
-    """
-    out = Path(out_dir)
-    written = [
-        plot_pr_curves(result, out / "pr_curve.png"),
-        plot_f1_curve(result, out / "f1_curve.png"),
-        plot_confusion_matrix(
-            dataset_confusion_matrix(gt, preds, len(result.names)), result.names, out / "confusion_matrix.png"
-        ),
-    ]
-    examples = plot_examples(gt, preds, result.names, out / "examples.png")
-    if examples is not None:
-        written.append(examples)
-    return written

@@ -241,7 +241,12 @@ def plot_training_run(run_dir: Path, env_cfg: Any, center_scores: np.ndarray) ->
 
 
 def plot_evaluation(result: dict[str, Any], out_dir: Path, max_paths: int = 25) -> list[Path]:
-    """Success/failure bars of every policy and top-down paths of the first episodes of each."""
+    """Success/failure bars of every policy and top-down paths of the first episodes of each.
+
+    ``result`` is an ``eval --policy`` report as its JSON holds it: ``stats`` (per policy ``name``,
+    ``episodes``, ``success_rate``, ``collisions``, ``target_losses``) and ``episodes`` (per policy
+    name, episodes with ``trajectory``, ``hub``, ``success``, ``collided``).
+    """
     out_dir = Path(out_dir)
     stats = result["stats"]
     names = [s["name"] for s in stats]
