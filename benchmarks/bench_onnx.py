@@ -13,18 +13,28 @@ then the median. Speed-up = PyTorch median / onnxruntime median (and the same of
 least disturbed rounds, which a busy machine changes least); with one thread, also the CPU time of
 the calling thread per forward pass (both runtimes compute in the caller then), which waiting for a
 core on a busy machine does not inflate. Outputs are compared as well
-(raw and after NMS). Writes ``benchmarks/results/onnx.json`` (paths relative to the repository).
+(raw and after NMS).
 
-Usage: ``python benchmarks/bench_onnx.py [--repeats 30] [--threads N [N ...]] [--random] [--out PATH]``
+The int8 exports (``wtkit export --int8``: static QDQ quantisation, head kept float32) are timed in
+the same rounds (``onnxruntime_int8`` raw, ``onnx_int8_detector_dynamic`` end to end). They are
+calibrated on renders of the default scene (``gen-data --seed 11``, the train half) and, since
+they are a different model, scored with ``wtkit eval --map`` on the other half beside the
+checkpoint and the float32 export (``accuracy``: COCO mAP50 / mAP50-95 and YOLOv5 mAP50 per size).
+
+Writes ``benchmarks/results/onnx.json`` (paths relative to the repository).
+
+Usage: ``python benchmarks/bench_onnx.py [--repeats 30] [--threads N [N ...]] [--random] [--renders N] [--out PATH]``
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -40,6 +50,7 @@ from bench_detect import calibrated_model, stats, timed_interleaved  # noqa: E40
 from wtkit.detect.export import export_detector_onnx  # noqa: E402
 from wtkit.detect.infer import Detector  # noqa: E402
 from wtkit.detect.onnx_backend import OnnxYOLOv5  # noqa: E402
+from wtkit.detect.quantize import quantize_detector_onnx  # noqa: E402
 from wtkit.detect.weights import load_model, save_checkpoint  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,11 +75,33 @@ def cpu_time_interleaved(fns: dict, repeats: int) -> dict[str, list[float]]:
     return out
 
 
-def measure(size: int, weights: Path, model: torch.nn.Module, cl: torch.nn.Module, fixed, dynamic, img: np.ndarray,
-            warmup: int, repeats: int) -> dict:
+def wtkit_cli(*args: str) -> None:
+    """Run a wtkit command in a subprocess (quiet unless it fails)."""
+    proc = subprocess.run([sys.executable, "-m", "wtkit", *args], capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise SystemExit(f"wtkit {' '.join(args)} failed:\n{proc.stdout[-2000:]}{proc.stderr[-2000:]}")
+
+
+def accuracy(data_yaml: Path, models: dict[str, Path], size: int, tmp: Path) -> dict:
+    """``wtkit eval --map`` of each model on the test split at ``size``: COCO mAP50 / mAP50-95, YOLOv5 mAP50."""
+    out = {}
+    for name, weights in models.items():
+        report = tmp / f"map_{name}_{size}.json"
+        wtkit_cli("eval", "--map", "--data", str(data_yaml), "--split", "test", "--weights", str(weights),
+                  "--imgsz", str(size), "--device", "cpu", "--json-out", str(report))
+        r = json.loads(report.read_text())
+        out[name] = {"coco_map50": round(r["coco"]["map50"], 4), "coco_map50_95": round(r["coco"]["map"], 4),
+                     "yolo_map50": round(r["yolo"]["map50"], 4),
+                     "per_class_coco_map50": {c: round(v["map50"], 4) for c, v in r["coco"]["per_class"].items()}}
+    return out
+
+
+def measure(size: int, weights: Path, model: torch.nn.Module, cl: torch.nn.Module, fixed, dynamic, int8_fixed,
+            int8_dynamic, img: np.ndarray, warmup: int, repeats: int) -> dict:
     """Timings and differences at one input size with the current ``torch.get_num_threads()``."""
     backend = OnnxYOLOv5(fixed.path, imgsz=size, device="cpu")  # its session: torch.get_num_threads() threads
     session = backend._session()
+    session8 = OnnxYOLOv5(int8_fixed.path, imgsz=size, device="cpu")._session()
     x = torch.rand(1, 3, size, size, generator=torch.Generator().manual_seed(size))
     x_np, x_cl = x.numpy(), x.contiguous(memory_format=torch.channels_last)
     with torch.inference_mode():
@@ -76,6 +109,7 @@ def measure(size: int, weights: Path, model: torch.nn.Module, cl: torch.nn.Modul
             "torch_eager_contiguous": lambda: model(x)[0],
             "torch_eager_channels_last": lambda: cl(x_cl)[0],
             "onnxruntime": lambda: session.run(None, {"images": x_np}),
+            "onnxruntime_int8": lambda: session8.run(None, {"images": x_np}),
         }
         raw = timed_interleaved(forward, warmup, repeats)
         cpu = cpu_time_interleaved(forward, repeats) if torch.get_num_threads() == 1 else None
@@ -85,6 +119,7 @@ def measure(size: int, weights: Path, model: torch.nn.Module, cl: torch.nn.Modul
         "torch_detector": Detector(weights, imgsz=size, device="cpu"),
         "onnx_detector_fixed": Detector(fixed.path, imgsz=size, device="cpu"),
         "onnx_detector_dynamic": Detector(dynamic.path, imgsz=size, device="cpu"),
+        "onnx_int8_detector_dynamic": Detector(int8_dynamic.path, imgsz=size, device="cpu"),
     }
     e2e = timed_interleaved({k: (lambda d=d: d.predict(img)) for k, d in detectors.items()}, warmup,
                             max(repeats // 2, 5))
@@ -93,6 +128,10 @@ def measure(size: int, weights: Path, model: torch.nn.Module, cl: torch.nn.Modul
     med = {name: statistics.median(ms) for name, ms in {**raw, **e2e}.items()}
     entry["speedup_vs_eager_contiguous"] = round(med["torch_eager_contiguous"] / med["onnxruntime"], 2)
     entry["speedup_vs_eager_channels_last"] = round(med["torch_eager_channels_last"] / med["onnxruntime"], 2)
+    entry["int8_speedup_vs_eager_contiguous"] = round(med["torch_eager_contiguous"] / med["onnxruntime_int8"], 2)
+    entry["int8_speedup_vs_eager_channels_last"] = round(
+        med["torch_eager_channels_last"] / med["onnxruntime_int8"], 2)
+    entry["int8_detector_speedup_dynamic"] = round(med["torch_detector"] / med["onnx_int8_detector_dynamic"], 2)
     low = {name: min(ms) for name, ms in {**raw, **e2e}.items()}  # best case: the least disturbed round
     entry["speedup_of_min_vs_eager_contiguous"] = round(low["torch_eager_contiguous"] / low["onnxruntime"], 2)
     entry["speedup_of_min_vs_eager_channels_last"] = round(low["torch_eager_channels_last"] / low["onnxruntime"], 2)
@@ -117,7 +156,9 @@ def measure(size: int, weights: Path, model: torch.nn.Module, cl: torch.nn.Modul
           f"{med['torch_eager_channels_last']:.1f} ms, onnxruntime {med['onnxruntime']:.1f} ms "
           f"(x{entry['speedup_vs_eager_contiguous']} / x{entry['speedup_vs_eager_channels_last']}); "
           f"Detector.predict torch {med['torch_detector']:.1f} ms, onnx fixed {med['onnx_detector_fixed']:.1f} ms, "
-          f"dynamic {med['onnx_detector_dynamic']:.1f} ms", flush=True)
+          f"dynamic {med['onnx_detector_dynamic']:.1f} ms; int8 raw {med['onnxruntime_int8']:.1f} ms "
+          f"(x{entry['int8_speedup_vs_eager_contiguous']}), Detector {med['onnx_int8_detector_dynamic']:.1f} ms",
+          flush=True)
     return entry
 
 
@@ -130,6 +171,8 @@ def main() -> None:
     parser.add_argument("--random", action="store_true", help="Random calibrated YOLOv5s (nc=80) instead.")
     parser.add_argument("--weights", type=Path, default=SHIPPED)
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "onnx.json")
+    parser.add_argument("--renders", type=int, default=160,
+                        help="Images rendered for int8 calibration (half) and its accuracy check (half).")
     parser.add_argument("--note", action="append", default=[], help="Free-text note stored in the JSON.")
     args = parser.parse_args()
 
@@ -149,13 +192,27 @@ def main() -> None:
             model_desc = f"{repo_path(weights)} (yolov5s, shipped turbine detector)"
         model = load_model(weights, device="cpu").fuse().eval()
         cl = copy.deepcopy(model).to(memory_format=torch.channels_last)
-        files = {}
+        renders = Path(tmp) / "renders"
+        wtkit_cli("gen-data", "--out", str(renders), "--num-images", str(args.renders), "--seed", "11",
+                  "--splits", "0.5,0,0.5")
+        calib = sorted((renders / "images" / "train").iterdir())
+        n_test = len(list((renders / "images" / "test").iterdir()))
+        files, accuracy_rows = {}, {}
         for size in (320, 640):
             fixed = export_detector_onnx(weights, Path(tmp) / f"s{size}.onnx", imgsz=size)
             dynamic = export_detector_onnx(weights, Path(tmp) / f"s{size}_dynamic.onnx", imgsz=size, dynamic=True)
-            files[size] = (fixed, dynamic)
+            int8_fixed = quantize_detector_onnx(fixed.path, calib, Path(tmp) / f"s{size}.int8.onnx")
+            int8_dynamic = quantize_detector_onnx(dynamic.path, calib, Path(tmp) / f"s{size}_dynamic.int8.onnx")
+            files[size] = (fixed, dynamic, int8_fixed, int8_dynamic)
             exports[f"{size}"] = {"onnx_mb": round(fixed.bytes / 1e6, 1), "export_s": round(fixed.seconds, 1),
-                                  "check_diffs_fixed": fixed.diffs, "check_diffs_dynamic": dynamic.diffs}
+                                  "check_diffs_fixed": fixed.diffs, "check_diffs_dynamic": dynamic.diffs,
+                                  "int8_mb": round(int8_fixed.bytes / 1e6, 1),
+                                  "int8_quantize_s": round(int8_fixed.seconds, 1),
+                                  "int8_calibration_images": int8_fixed.calibration_images,
+                                  "int8_vs_float32_fixed": int8_fixed.diffs}
+            accuracy_rows[f"{size}"] = accuracy(renders / "data.yaml", {
+                "pytorch": weights, "onnx_float32": dynamic.path, "onnx_int8": int8_dynamic.path}, size, Path(tmp))
+            print(f"accuracy @{size}: {accuracy_rows[f'{size}']}", flush=True)
         for threads in args.threads:
             torch.set_num_threads(threads)
             results[f"threads_{threads}"] = {
@@ -180,12 +237,18 @@ def main() -> None:
             "loadavg_after": [round(v, 2) for v in os.getloadavg()],
         },
         "exports": exports,
+        "accuracy_test_renders": {"images": n_test, "calibration_images": exports["640"]["int8_calibration_images"],
+                                  "by_size": accuracy_rows},
         "results": results,
         "target_speedup": TARGET_SPEEDUP,
         "meets_target_vs_eager_contiguous": all(
             r["speedup_vs_eager_contiguous"] >= TARGET_SPEEDUP for t in results.values() for r in t.values()),
         "meets_target_vs_eager_channels_last": all(
             r["speedup_vs_eager_channels_last"] >= TARGET_SPEEDUP for t in results.values() for r in t.values()),
+        "int8_meets_target_vs_eager_contiguous": all(
+            r["int8_speedup_vs_eager_contiguous"] >= TARGET_SPEEDUP for t in results.values() for r in t.values()),
+        "int8_meets_target_vs_eager_channels_last": all(
+            r["int8_speedup_vs_eager_channels_last"] >= TARGET_SPEEDUP for t in results.values() for r in t.values()),
         "notes": args.note,
     }
     write_results(args.out, report)

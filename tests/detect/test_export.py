@@ -349,3 +349,100 @@ def test_environment_flies_with_an_onnx_detector(tmp_path: Path) -> None:
     assert observations[1][:, 0].any()  # the detector saw a box, so the comparison means something
     np.testing.assert_allclose(observations[0], observations[1], atol=1e-4)
 
+
+# ----------------------------------------------------------------------------- int8 quantisation
+
+
+def _calib_folder(root: Path, n: int = 6, shape: tuple[int, int] = (96, 96)) -> Path:
+    root.mkdir(parents=True, exist_ok=True)
+    for i in range(n):
+        cv2.imwrite(str(root / f"c{i}.png"), _image(*shape, seed=10 + i))
+    return root
+
+
+def test_int8_quantisation_keeps_the_head_float_and_tracks_float32(fixed_onnx: Path, tmp_path: Path) -> None:
+    from wtkit.detect.quantize import QUANTIZATION, quantize_detector_onnx
+
+    calib = sorted(_calib_folder(tmp_path / "calib").iterdir())
+    result = quantize_detector_onnx(fixed_onnx, calib, tmp_path / "q.onnx")
+    assert result.path.is_file() and result.calibration_images == len(calib)
+    assert result.bytes < 0.5 * fixed_onnx.stat().st_size  # int8 weights
+    model = onnx.load(str(result.path))
+    meta = {p.key: p.value for p in model.metadata_props}
+    assert meta["quantization"] == QUANTIZATION and meta["format"] == "wtkit-yolov5-onnx"
+    ops = [n.op_type for n in model.graph.node]
+    assert ops.count("QuantizeLinear") > 20 and ops.count("DequantizeLinear") > 20
+    # walking back from the output to the last convolutions meets no (de)quantisation: the head is float32,
+    # down to the head convolutions' float weights; only their inputs come dequantised from the neck
+    producer = {o: n for n in model.graph.node for o in n.output}
+    floats = {t.name for t in model.graph.initializer if t.data_type == onnx.TensorProto.FLOAT}
+    stack, seen, convs = ["output0"], set(), 0
+    while stack:
+        node = producer.get(stack.pop())
+        if node is None or node.name in seen:
+            continue
+        seen.add(node.name)
+        assert node.op_type not in ("QuantizeLinear", "DequantizeLinear"), node.name
+        if node.op_type == "Conv":
+            convs += 1
+            assert node.input[1] in floats and producer[node.input[0]].op_type == "DequantizeLinear"
+        else:
+            stack.extend(node.input)
+    assert convs == 3 and len(seen) > 10
+
+    # raw outputs follow the float32 model's on held-out images
+    sess = {k: ort.InferenceSession(str(p)) for k, p in (("fp32", fixed_onnx), ("int8", result.path))}
+    for seed in (0, 1):
+        x = (np.ascontiguousarray(_image(96, 96, seed).transpose(2, 0, 1)[None]) / 255.0).astype(np.float32)
+        a, b = (sess[k].run(None, {"images": x})[0][0] for k in ("fp32", "int8"))
+        sa, sb = a[:, 4:5] * a[:, 5:], b[:, 4:5] * b[:, 5:]
+        assert np.corrcoef(sa.ravel(), sb.ravel())[0, 1] > 0.9
+        assert np.median(np.abs(a[:, :2] - b[:, :2])) < 2.0  # box centres, pixels of a 96-px input
+    assert set(result.diffs) == {"scores_max", "scores_mean", "boxes_px_mean"}
+
+    again = quantize_detector_onnx(fixed_onnx, calib, tmp_path / "q2.onnx")
+    assert again.path.read_bytes() == result.path.read_bytes()  # same calibration, same bytes
+
+    det = Detector(result.path, imgsz=96, conf=0.01)
+    assert list(det.names) == NAMES
+    assert det.predict(_image(96, 96, 3))[0].xyxy.shape[1] == 4
+
+
+def test_cli_export_int8_then_detect_and_refusals(ckpt: Path, fixed_onnx: Path, tmp_path: Path) -> None:
+    calib = _calib_folder(tmp_path / "calib", n=4, shape=(64, 96))
+    runner = CliRunner()
+    out = tmp_path / "m.int8.onnx"
+    r = runner.invoke(app, ["export", "--weights", str(ckpt), "--imgsz", "96", "--dynamic", "--int8",
+                            "--calib", str(calib), "--calib-images", "3", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert out.is_file() and "calibrated on 3 images" in r.output and "eval --map" in r.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["calib", "m.int8.onnx"]  # the float32 file was temporary
+    r = runner.invoke(app, ["detect", str(calib), "--weights", str(out), "--imgsz", "96", "--device", "cpu",
+                            "--out", str(tmp_path / "pred"), "--save-json", "--nosave"])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "pred" / "predictions.json").is_file()
+
+    cases = [
+        (["export", "--weights", str(ckpt), "--int8", "--out", str(tmp_path / "a.onnx")], "--calib"),
+        (["export", "--weights", str(ckpt), "--calib", str(calib), "--out", str(tmp_path / "a.onnx")],
+         "without --int8"),
+        (["export", "--policy", str(tmp_path / "p.zip"), "--int8", "--calib", str(calib)], "not a policy"),
+        (["export", "--weights", str(ckpt), "--int8", "--calib", str(tmp_path / "none*.png"),
+          "--out", str(tmp_path / "a.onnx")], "calib:"),
+        (["export", "--weights", str(ckpt), "--int8", "--calib", str(calib), "--calib-images", "0",
+          "--out", str(tmp_path / "a.onnx")], "calib_images"),
+    ]
+    for args, expected in cases:
+        r = runner.invoke(app, args)
+        assert r.exit_code == 2, (args, r.output)
+        assert expected in r.output and len(r.output.strip().splitlines()) == 1, (args, r.output)
+    assert not (tmp_path / "a.onnx").exists()
+
+    from wtkit.detect.quantize import quantize_detector_onnx
+
+    with pytest.raises(WeightsError, match="already quantised"):
+        quantize_detector_onnx(out, sorted(calib.iterdir()), tmp_path / "b.onnx")
+    with pytest.raises(WeightsError, match="not a wtkit detector export"):
+        onnx.save(onnx.helper.make_model(onnx.helper.make_graph([], "g", [], [])), str(tmp_path / "x.onnx"))
+        quantize_detector_onnx(tmp_path / "x.onnx", sorted(calib.iterdir()), tmp_path / "b.onnx")
+    assert not (tmp_path / "b.onnx").exists()
