@@ -230,14 +230,16 @@ def test_eval_weights_reproduces_the_training_validation(rendered_wide: Path, tm
     torch = pytest.importorskip("torch")
     from wtkit.data.yolo import list_images
     from wtkit.detect import Detector
-    from wtkit.eval.run import MapEvalConfig, run_map_eval
+    from wtkit.detect.settings import DetectorSettings
+    from wtkit.eval.run import VAL_CONF, VAL_IOU, MapEvalConfig, run_map_eval
     from wtkit.training.dataset import YoloDataset, make_loader
     from wtkit.training.validate import validate
 
     weights = Path(__file__).resolve().parents[2] / "weights" / "wtkit-yolov5s-turbine.pt"
     spec = load_data_yaml(rendered_wide)
-    report = run_map_eval(MapEvalConfig(data=rendered_wide, split="val", weights=str(weights), imgsz=160, batch=4,
-                                        device="cpu", save_predictions=tmp_path / "p.json"))
+    settings = DetectorSettings(str(weights), imgsz=160, conf=VAL_CONF, iou=VAL_IOU, device="cpu")
+    report = run_map_eval(MapEvalConfig(data=rendered_wide, split="val", detector=settings, batch=4,
+                                        save_predictions=tmp_path / "p.json"))
     # the trainer's validation path: rect dataset (batch of the loader), loader, validate()
     model = Detector(str(weights), imgsz=160, device="cpu").model  # loaded as eval loads it
     images = list_images(spec, "val")

@@ -235,6 +235,7 @@ def test_bad_image_size_is_a_config_error(cfg):
 def test_rebuilding_reuses_a_bounded_shape_library(sim, cfg):
     from wtkit.sim.world import unit_shape
 
+    unit_shape.cache_clear()  # the library is per process: count only what these scenes need
     for i in range(25):
         sim.build(sample_scene(np.random.default_rng([5, i]), cfg, W, H))
     # 3 references x (1 + 2 blends x 3 weights) blades, 2 tower tapers, tp, nacelle, hub; 2 levels of detail

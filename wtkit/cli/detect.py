@@ -34,7 +34,7 @@ def detect(
     save_conf: Annotated[bool, typer.Option("--save-conf", help="Add the confidence to each txt row.")] = False,
     save_json: Annotated[bool, typer.Option("--save-json", help="Write COCO results OUT/predictions.json.")] = False,
     nosave: Annotated[bool, typer.Option("--nosave", help="Do not write annotated images/videos.")] = False,
-    batch_size: Annotated[int, typer.Option("--batch-size", help="Images per forward pass.")] = 8,
+    batch: Annotated[int, typer.Option("--batch", "--batch-size", help="Images per forward pass.")] = 8,
     weights_dir: Annotated[
         Path | None,
         typer.Option("--weights-dir", help="Cache for hub downloads \\[default: $WTKIT_WEIGHTS_DIR or torch.hub's]."),
@@ -46,6 +46,7 @@ def detect(
 ) -> None:
     """Detect turbine parts (or any trained classes) and draw the boxes."""
     from wtkit.detect.run import DetectConfig, run_detect
+    from wtkit.detect.settings import DetectorSettings
     from wtkit.errors import ConfigError
     from wtkit.fsio import check_writable
 
@@ -56,20 +57,15 @@ def detect(
         check_writable(weights_dir, is_dir=True, field="--weights-dir")
     cfg = DetectConfig(
         source=source,
-        weights=weights,
-        imgsz=imgsz,
-        conf=conf,
-        iou=iou,
-        max_det=max_det,
-        device=device,
+        detector=DetectorSettings(weights, imgsz=imgsz, conf=conf, iou=iou, max_det=max_det, device=device,
+                                  compile=compile),
         out=str(out) if out is not None else None,
         save_images=not nosave,
         save_txt=save_txt,
         save_conf=save_conf,
         save_json=save_json,
-        batch_size=batch_size,
+        batch=batch,
         weights_dir=str(weights_dir) if weights_dir is not None else None,
-        compile=compile,
     )
     bar = Progress(TextColumn("detect"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console)
     task = bar.add_task("images", total=None)

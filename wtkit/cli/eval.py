@@ -182,20 +182,18 @@ def eval_command(
         raise ConfigError("choose what to evaluate: --map (detections on a dataset split) or --policy (a DQN policy)")
     if data is None:
         raise ConfigError("--data: required with --map (the dataset's data.yaml)")
+    from wtkit.detect.settings import DetectorSettings
     from wtkit.eval.run import MapEvalConfig
 
+    # checked in both modes, so a bad --conf is refused with --predictions too
+    detector = DetectorSettings(weights or "", imgsz=imgsz, conf=conf, iou=iou, max_det=max_det, device=device)
     _run_map(
         MapEvalConfig(
             data=data,
             split=split,
-            weights=weights,
+            detector=detector if weights is not None else None,
             predictions=predictions,
-            imgsz=imgsz,
-            conf=conf,
-            iou=iou,
-            max_det=max_det,
             batch=batch,
-            device=device,
             strict=strict,
             json_out=json_out,
             plots=plots,

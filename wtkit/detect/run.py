@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from wtkit.config import check_value
+from wtkit.detect.settings import DetectorSettings
 from wtkit.errors import ConfigError, DataError
 from wtkit.fsio import atomic_write_bytes, atomic_write_json, atomic_write_text, next_run_dir
 
@@ -38,18 +39,8 @@ class DetectConfig:
 
     source: str
     """Image file, folder (its images and videos, not recursive), glob pattern or video file."""
-    weights: str
-    """Checkpoint path, hub name (yolov5n … yolov5x) or URL."""
-    imgsz: int = 640
-    """Inference size in pixels (rounded up to a multiple of 32)."""
-    conf: float = 0.25
-    """Confidence threshold."""
-    iou: float = 0.45
-    """NMS IoU threshold."""
-    max_det: int = 300
-    """Maximum detections per image."""
-    device: str = "auto"
-    """auto, cpu, cuda or cuda:N."""
+    detector: DetectorSettings
+    """The detector: weights (checkpoint path, hub name or URL), imgsz, conf, iou, max_det, device, compile."""
     out: str | None = None
     """Output folder; None → runs/detect/exp, exp2, … (a new one per run)."""
     save_images: bool = True
@@ -60,21 +51,14 @@ class DetectConfig:
     """Append the confidence to each txt row."""
     save_json: bool = False
     """Write COCO-results <out>/predictions.json."""
-    batch_size: int = 8
+    batch: int = 8
     """Images per forward pass."""
     line_width: int | None = None
     """Box line width in pixels; None scales with the image."""
     weights_dir: str | None = None
     """Cache folder for hub downloads (else $WTKIT_WEIGHTS_DIR or torch.hub's)."""
-    compile: bool = False
-    """Compile the model with torch.compile (pays off for large folders and videos)."""
-
     def __post_init__(self) -> None:
-        check_value("imgsz", self.imgsz, 32, 8192)
-        check_value("conf", self.conf, 0.0, 1.0)
-        check_value("iou", self.iou, 0.0, 1.0)
-        check_value("max_det", self.max_det, 1)
-        check_value("batch_size", self.batch_size, 1, 1024)
+        check_value("batch", self.batch, 1, 1024)
         if self.line_width is not None:
             check_value("line_width", self.line_width, 1, 100)
 
@@ -238,7 +222,7 @@ def _run_video(detector, path: Path, writer: _Writer, cfg: DetectConfig, progres
     try:
         while True:
             batch = []
-            while len(batch) < cfg.batch_size:
+            while len(batch) < cfg.batch:
                 ok, frame = cap.read()
                 if not ok:
                     break
@@ -286,14 +270,11 @@ def run_detect(cfg: DetectConfig, progress: Progress | None = None) -> DetectSum
         DataError: The source names no readable image or video.
         WeightsError: The weights cannot be loaded.
     """
-    from wtkit.detect.infer import Detector
-
     images, videos = collect_sources(cfg.source)
     out_dir = Path(cfg.out) if cfg.out else next_run_dir(Path("runs") / "detect", "exp")
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError(f"out: {out_dir} exists and is not a folder")
-    detector = Detector(cfg.weights, imgsz=cfg.imgsz, conf=cfg.conf, iou=cfg.iou, max_det=cfg.max_det,
-                        device=cfg.device, weights_dir=cfg.weights_dir, compile=cfg.compile)
+    detector = cfg.detector.build(weights_dir=cfg.weights_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     writer = _Writer(cfg, out_dir)
@@ -302,7 +283,7 @@ def run_detect(cfg: DetectConfig, progress: Progress | None = None) -> DetectSum
     done = 0
     reader = _read_images(images, skipped)
     while True:
-        chunk = [item for _, item in zip(range(cfg.batch_size), reader, strict=False)]
+        chunk = [item for _, item in zip(range(cfg.batch), reader, strict=False)]
         if not chunk:
             break
         dets = detector.predict([img for _, img in chunk])

@@ -11,12 +11,20 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from wtkit.config import check_device, check_value
+from wtkit.config import check_value
+from wtkit.detect.settings import DetectorSettings
 from wtkit.errors import ConfigError
 from wtkit.eval.figures import check_examples, save_error_figures
 from wtkit.eval.inputs import GroundTruth, Predictions, load_ground_truth
 from wtkit.eval.metrics import EvalResult, evaluate
 from wtkit.fsio import atomic_write_json
+
+#: YOLOv5 val.py's inference settings for mAP: confidence and IoU thresholds of NMS, detections kept
+#: per image, and the default input size.
+VAL_CONF = 0.001
+VAL_IOU = 0.6
+VAL_MAX_DET = 300
+VAL_IMGSZ = 640
 
 log = logging.getLogger(__name__)
 
@@ -35,22 +43,13 @@ class MapEvalConfig:
     """The dataset's ``data.yaml`` (any YOLOv5-format dataset)."""
     split: str = "val"
     """Split to score: ``train``, ``val`` or ``test``."""
-    weights: str | None = None
-    """Detector checkpoint (path, hub name or URL) to run on the split."""
+    detector: DetectorSettings | None = None
+    """The detector to run on the split (``wtkit eval --map`` gives YOLOv5 val.py's NMS settings:
+    conf :data:`VAL_CONF`, iou :data:`VAL_IOU`, max_det 300, and imgsz 640 unless told)."""
     predictions: Path | None = None
     """COCO-results JSON to score instead of running a detector."""
-    imgsz: int = 640
-    """Inference size in pixels (long side; ``weights`` only)."""
-    conf: float = 0.001
-    """NMS confidence threshold (``weights`` only; 0.001 as YOLOv5's val.py)."""
-    iou: float = 0.6
-    """NMS IoU threshold (``weights`` only)."""
-    max_det: int = 300
-    """Most detections kept per image (``weights`` only)."""
     batch: int = 16
     """Images per forward pass (``weights`` only)."""
-    device: str = "auto"
-    """Inference device: ``auto`` (CUDA when available), ``cpu``, ``cuda``, ``cuda:1``."""
     strict: bool = False
     """Refuse predictions for images that are not in the split (instead of dropping them)."""
     json_out: Path | None = None
@@ -66,7 +65,7 @@ class MapEvalConfig:
     """Image ids (file stems) drawn in ``error_figures``'s ``examples.png``, in this order."""
 
     def __post_init__(self) -> None:
-        if (self.weights is None) == (self.predictions is None):
+        if (self.detector is None) == (self.predictions is None):
             raise ConfigError("give exactly one of --weights (run a detector) and --predictions (score a file)")
         if self.examples and self.error_figures is None:
             raise ConfigError("--example: needs --error-figures (the folder examples.png is written to)")
@@ -78,12 +77,7 @@ class MapEvalConfig:
             )
         if self.split not in ("train", "val", "test"):
             raise ConfigError(f"split: expected one of 'train', 'val', 'test', got {self.split!r}")
-        check_value("imgsz", self.imgsz, 32, 8192)
-        check_value("conf", self.conf, 0.0, 1.0)
-        check_value("iou", self.iou, 0.0, 1.0)
-        check_value("max_det", self.max_det, 1)
         check_value("batch", self.batch, 1)
-        check_device("device", self.device)
 
 
 @dataclass(frozen=True)
@@ -159,30 +153,21 @@ def run_map_eval(cfg: MapEvalConfig, progress: StageProgress | None = None) -> M
     """
     t0 = time.perf_counter()
     stage = (lambda done, total: progress("labels", done, total)) if progress else None
-    need_images = cfg.weights is not None or cfg.plots is not None or cfg.error_figures is not None
+    need_images = cfg.detector is not None or cfg.plots is not None or cfg.error_figures is not None
     gt, spec = load_ground_truth(cfg.data, cfg.split, progress=stage, need_images=need_images)
     check_examples(gt, cfg.examples)  # before the inference
     device = None
     if cfg.predictions is not None:
         preds = Predictions.from_coco_json(cfg.predictions, gt, spec.nc, strict=cfg.strict)
     else:
-        from wtkit.detect import Detector
-
-        if cfg.conf > 0.001:
-            log.warning("conf %.3g > 0.001: mAP is underestimated (YOLOv5 evaluates at 0.001)", cfg.conf)
-        detector = Detector(
-            cfg.weights,
-            imgsz=cfg.imgsz,
-            conf=cfg.conf,
-            iou=cfg.iou,
-            max_det=cfg.max_det,
-            device=cfg.device,
-            multi_label=True,
-        )
+        if cfg.detector.conf > VAL_CONF:
+            log.warning("conf %.3g > %g: mAP is underestimated (YOLOv5 evaluates at %g)", cfg.detector.conf,
+                        VAL_CONF, VAL_CONF)
+        detector = cfg.detector.build(multi_label=True)
         device = str(detector.device)
         if detector.nc != spec.nc:
             raise ConfigError(
-                f"{cfg.weights}: the detector has {detector.nc} classes, {spec.yaml_path.name} has {spec.nc}"
+                f"{cfg.detector.weights}: the detector has {detector.nc} classes, {spec.yaml_path.name} has {spec.nc}"
             )
         if tuple(detector.names) != spec.names:
             log.warning("class names differ: detector %s, dataset %s", list(detector.names), list(spec.names))
@@ -195,15 +180,16 @@ def run_map_eval(cfg: MapEvalConfig, progress: StageProgress | None = None) -> M
     seconds = time.perf_counter() - t0
     if cfg.json_out is not None:
         report = result.to_json()
+        ran = cfg.detector
         report["run"] = {
             "data": report_path(cfg.data),
             "split": cfg.split,
-            "weights": report_path(cfg.weights) if cfg.weights is not None else None,
+            "weights": report_path(ran.weights) if ran is not None else None,
             "predictions": report_path(cfg.predictions) if cfg.predictions is not None else None,
-            "imgsz": cfg.imgsz,
-            "conf": cfg.conf,
-            "iou": cfg.iou,
-            "max_det": cfg.max_det,
+            "imgsz": ran.imgsz if ran is not None else VAL_IMGSZ,
+            "conf": ran.conf if ran is not None else VAL_CONF,
+            "iou": ran.iou if ran is not None else VAL_IOU,
+            "max_det": ran.max_det if ran is not None else VAL_MAX_DET,
             "device": device,
             "seconds": round(seconds, 3),
         }

@@ -219,6 +219,22 @@ class EnvConfig:
         check_range("start_yaw_error_deg", self.start_yaw_error_deg, -90.0, 90.0)
         check_range("standoff_range_m", self.standoff_range_m, 0.0)
 
+    def detector_settings(self, weights: str | Path) -> Any:
+        """The :class:`~wtkit.detect.settings.DetectorSettings` of yolo perception: ``detector_imgsz``,
+        the confidence the detector must report (``track_conf`` when ``track_target``, else
+        ``detector_conf``), ``detector_device`` and ``detector_compile``. The environment sets
+        ``detector_threads`` around each forward pass itself (the process's thread count stays the
+        DQN's)."""
+        from wtkit.detect.settings import DetectorSettings
+
+        return DetectorSettings(
+            str(weights),
+            imgsz=self.detector_imgsz,
+            conf=self.track_conf if self.track_target else self.detector_conf,
+            device=self.detector_device,
+            compile=self.detector_compile,
+        )
+
 
 def load_env_config(source: EnvConfig | Mapping[str, Any] | str | Path | None = None, **overrides: Any) -> EnvConfig:
     """An :class:`EnvConfig` from a config object, a mapping, a YAML path or None (defaults).

@@ -38,15 +38,7 @@ OracleView = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 def make_detector(weights: str | Path, cfg: EnvConfig) -> Any:
     """The :class:`~wtkit.detect.Detector` of yolo perception with ``cfg``'s input size, confidence
     (the tracker's lower one when ``track_target``), device and compile setting."""
-    from wtkit.detect import Detector
-
-    return Detector(
-        str(weights),
-        imgsz=cfg.detector_imgsz,
-        conf=cfg.track_conf if cfg.track_target else cfg.detector_conf,
-        device=cfg.detector_device,
-        compile=cfg.detector_compile,
-    )
+    return cfg.detector_settings(weights).build()
 
 
 def detector_classes(detector: Any) -> dict[str, int]:
