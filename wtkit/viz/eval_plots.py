@@ -126,7 +126,8 @@ def plot_pr_curves(curves: PrCurves, path: Path) -> Path:
         title="Precision-recall (YOLOv5 protocol, IoU 0.5)",
     )
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=9)
+    if ax.get_legend_handles_labels()[0]:  # no curve at all: nothing to name
+        ax.legend(loc="best", fontsize=9)
     return _save(fig, path)
 
 
