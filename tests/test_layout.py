@@ -60,17 +60,24 @@ def test_no_module_over_500_lines() -> None:
     assert long == {}
 
 
-def test_rl_layer_has_no_pybullet_and_no_private_simulator_access() -> None:
-    offenders = []
-    for path in sorted((PACKAGE / "rl").rglob("*.py")):
-        tree = ast.parse(path.read_text(encoding="utf-8"))
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Import | ast.ImportFrom):
-                names = [a.name for a in node.names] + ([node.module] if isinstance(node, ast.ImportFrom) else [])
-                if any(n and n.split(".")[0] == "pybullet" for n in names):
-                    offenders.append(f"{path.name}:{node.lineno} imports pybullet")
-            if isinstance(node, ast.Attribute) and node.attr in ("_sim", "client", "_camera"):
-                offenders.append(f"{path.name}:{node.lineno} .{node.attr}")
-            if isinstance(node, ast.Call) and getattr(node.func, "id", "") == "import_pybullet":
-                offenders.append(f"{path.name}:{node.lineno} import_pybullet()")
+def _imports_pybullet(node: ast.AST) -> bool:
+    if isinstance(node, ast.Import):
+        names = [a.name for a in node.names]
+    elif isinstance(node, ast.ImportFrom):
+        names = [node.module or ""]
+    else:
+        return getattr(getattr(node, "func", None), "id", "") == "import_pybullet"  # the sim's lazy loader
+    return any(n.split(".")[0] == "pybullet" for n in names)
+
+
+def test_only_the_sim_package_imports_pybullet() -> None:
+    offenders = [f"{p.relative_to(REPO_ROOT)}:{node.lineno}" for p in _modules() if _unit(p) != "sim"
+                 for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))) if _imports_pybullet(node)]
+    assert offenders == []
+
+
+def test_rl_layer_reads_no_private_simulator_state() -> None:
+    offenders = [f"{p.name}:{node.lineno} .{node.attr}" for p in sorted((PACKAGE / "rl").rglob("*.py"))
+                 for node in ast.walk(ast.parse(p.read_text(encoding="utf-8")))
+                 if isinstance(node, ast.Attribute) and node.attr in ("_sim", "client", "_camera")]
     assert offenders == []

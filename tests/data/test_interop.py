@@ -102,7 +102,7 @@ def test_committed_benchmark_results_hold_no_machine_path() -> None:
     for f in files:
         found = [s for s in _strings(json.loads(f.read_text(encoding="utf-8"))) if helper.is_absolute_path(s)]
         assert not found, f"{f.name}: absolute paths {found[:3]}"
-    assert helper.is_absolute_path("/home/x/w.pt") and helper.is_absolute_path("C:\\x\\w.pt")
+    assert helper.is_absolute_path("/example/w.pt") and helper.is_absolute_path("C:\\x\\w.pt")
     assert not helper.is_absolute_path("weights/w.pt")
 
 

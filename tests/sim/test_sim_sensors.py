@@ -125,23 +125,3 @@ def test_the_rl_layer_loads_pybullet_only_when_a_world_is_built():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout == "False\n", out.stderr[-2000:]
-
-
-def test_only_the_sim_package_imports_pybullet():
-    import ast
-    from pathlib import Path
-
-    import wtkit
-
-    root = Path(wtkit.__file__).parent
-    offenders = []
-    for path in sorted(root.rglob("*.py")):
-        if path.relative_to(root).parts[0] == "sim":
-            continue
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
-            if isinstance(node, ast.ImportFrom) and node.module:
-                names = [node.module]
-            if any(n == "pybullet" or n.startswith("pybullet.") for n in names):
-                offenders.append(str(path.relative_to(root)))
-    assert offenders == []

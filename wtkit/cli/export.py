@@ -104,16 +104,12 @@ def _export_int8(weights: str | None, imgsz: int, out: Path | None, opset: int, 
                  weights_dir: Path | None, calib: str | None, calib_images: int) -> None:
     import tempfile
 
-    from wtkit.detect.export import check_opset, check_out_path, default_out, export_detector_onnx
-    from wtkit.detect.quantize import default_int8_out, quantize_detector_onnx
+    from wtkit.detect.export import default_out, export_detector_onnx
+    from wtkit.detect.quantize import check_int8_options, default_int8_out, quantize_detector_onnx
 
     if calib is None:
         raise ConfigError("calib: --int8 needs calibration images (--calib FOLDER|GLOB|data.yaml)")
-    if calib_images < 1:
-        raise ConfigError(f"calib_images: got {calib_images}, expected an integer >= 1")
-    check_opset(opset)
-    dest = out if out is not None else default_int8_out(default_out(weights or ""))
-    check_out_path(dest)
+    dest = check_int8_options(out if out is not None else default_int8_out(default_out(weights or "")), calib_images)
     images = calibration_images(calib)
     with tempfile.TemporaryDirectory(prefix="wtkit-export-") as tmp:
         fp32 = export_detector_onnx(weights, Path(tmp) / "fp32.onnx", imgsz=imgsz, opset=opset, dynamic=dynamic,

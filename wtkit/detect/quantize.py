@@ -76,6 +76,16 @@ def default_int8_out(source: str | os.PathLike) -> Path:
     return path.with_name(path.stem + ".int8.onnx")
 
 
+def check_int8_options(out: Path, max_images: int, source: Path | None = None) -> Path:
+    """Refuse a bad output file or calibration count before any work (``out`` when both are fine)."""
+    from wtkit.detect.export import check_out_path
+
+    check_out_path(out, source)
+    if isinstance(max_images, bool) or not isinstance(max_images, int) or max_images < 1:
+        raise ConfigError(f"calib_images: got {max_images!r}, expected an integer >= 1")
+    return out
+
+
 def _head_nodes(graph: Any) -> list[str]:
     """Names of the detection head's nodes: the last convolutions and everything between them and the
     output (walking producers back from the graph output, up to and including Conv nodes)."""
@@ -94,25 +104,18 @@ def _head_nodes(graph: Any) -> list[str]:
     return sorted(names)
 
 
-def _read_rgb(path: Path) -> np.ndarray:
-    import cv2
-
-    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if image is None:
-        raise DataError(f"calibration image {path}: cannot be read as an image")
-    return np.ascontiguousarray(image[:, :, ::-1])
-
-
 def _input_tensor(path: Path, imgsz: int, fixed: tuple[int, int] | None) -> np.ndarray:
-    """The network input of one image as the Detector makes it at batch 1 (letterbox, RGB, 0..1)."""
-    from wtkit.detect.boxes import letterbox
+    """The network input of one image as the Detector makes it at batch 1 (its reader, RGB, letterbox
+    to the fixed input or the stride-aligned minimum, 0..1)."""
+    from wtkit.detect.boxes import PAD_VALUE, letterbox
+    from wtkit.detect.infer import read_image, to_rgb
 
-    image = _read_rgb(path)
-    if fixed is not None:
-        boxed, _ = letterbox(image, imgsz, auto=False, target=fixed)
-    else:
-        boxed, _ = letterbox(image, imgsz, stride=32, auto=True)
-    return np.ascontiguousarray(boxed.transpose(2, 0, 1)[None], dtype=np.float32) / np.float32(255.0)
+    image = to_rgb(read_image(path))
+    eight_bit = image.dtype == np.uint8
+    boxed, _ = letterbox(image, imgsz, stride=32, auto=fixed is None, target=fixed,
+                         pad_value=PAD_VALUE if eight_bit else PAD_VALUE / 255.0)
+    x = np.ascontiguousarray(boxed.transpose(2, 0, 1)[None], dtype=np.float32)
+    return x / np.float32(255.0) if eight_bit else x
 
 
 def _read_source(onnx: Any, source: Path) -> tuple[Any, dict[str, str]]:
@@ -155,16 +158,13 @@ def quantize_detector_onnx(
         DataError: no calibration image, or one that cannot be read.
         ConfigError: onnx/onnxruntime missing, a bad ``out`` or ``max_images``.
     """
-    from wtkit.detect.export import check_out_path, import_onnx, session_from_bytes, with_metadata
+    from wtkit.detect.export import import_onnx, session_from_bytes, with_metadata
     from wtkit.fsio import atomic_write_bytes
 
     start = time.perf_counter()
     onnx, ort = import_onnx()
     src = Path(source)
-    dest = Path(out) if out is not None else default_int8_out(src)
-    check_out_path(dest, src)
-    if isinstance(max_images, bool) or not isinstance(max_images, int) or max_images < 1:
-        raise ConfigError(f"calib_images: got {max_images!r}, expected an integer >= 1")
+    dest = check_int8_options(Path(out) if out is not None else default_int8_out(src), max_images, src)
     model, meta = _read_source(onnx, src)
     paths = sorted(Path(p) for p in images)[:max_images]
     if not paths:
