@@ -39,16 +39,7 @@ REFERENCE_MS = {"320": 32.2, "640": 114.6}  # reference's batch-1 medians on a l
 def calibrated_model(nc: int) -> YOLOv5:
     """YOLOv5s (unfused, eval) with BatchNorm running statistics taken from one random batch."""
     torch.manual_seed(0)
-    model = YOLOv5("s", nc=nc)
-    bns = [m for m in model.modules() if isinstance(m, torch.nn.BatchNorm2d)]
-    for bn in bns:
-        bn.momentum = 1.0
-    model.train()
-    with torch.no_grad():
-        model(torch.rand(2, 3, 320, 320))
-    for bn in bns:
-        bn.momentum = 0.03
-    return model.eval()
+    return YOLOv5("s", nc=nc).calibrate_batchnorm(torch.rand(2, 3, 320, 320))
 
 
 def timed(fn: Callable[[], object], warmup: int, repeats: int) -> list[float]:

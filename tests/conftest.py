@@ -23,18 +23,11 @@ def calibrated_yolo(size: str, nc: int, names: Sequence[str], head_scale: float)
     from wtkit.detect.model import YOLOv5
 
     torch.manual_seed(0)
-    model = YOLOv5(size, nc=nc, names=list(names))
-    bns = [m for m in model.modules() if isinstance(m, torch.nn.BatchNorm2d)]
-    for bn in bns:
-        bn.momentum = 1.0
-    model.train()
+    model = YOLOv5(size, nc=nc, names=list(names)).calibrate_batchnorm(torch.rand(2, 3, 96, 96))
     with torch.no_grad():
-        model(torch.rand(2, 3, 96, 96))
         for conv in model.detect.m:
             conv.weight.mul_(head_scale)
-    for bn in bns:
-        bn.momentum = 0.03
-    return model.eval()
+    return model
 
 
 @pytest.fixture(scope="session")

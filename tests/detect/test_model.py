@@ -138,3 +138,16 @@ def test_rejects_bad_input_shape_and_config() -> None:
         YOLOv5("q")
     with pytest.raises(ValueError, match="nc"):
         YOLOv5("n", nc=0)
+
+
+def test_calibrate_batchnorm_takes_the_statistics_of_one_batch():
+    torch.manual_seed(0)
+    model = YOLOv5("n", nc=2)
+    images = torch.rand(2, 3, 64, 64)
+    first = model.model[0]
+    with torch.no_grad():
+        out = first.conv(images)
+    assert model.calibrate_batchnorm(images) is model and not model.training
+    torch.testing.assert_close(first.bn.running_mean, out.mean((0, 2, 3)))
+    torch.testing.assert_close(first.bn.running_var, out.var((0, 2, 3), unbiased=True))
+    assert {m.momentum for m in model.modules() if isinstance(m, torch.nn.BatchNorm2d)} == {0.03}

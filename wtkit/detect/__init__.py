@@ -15,8 +15,7 @@ Public API:
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from wtkit.lazy import lazy_exports
 
 _EXPORTS: dict[str, str] = {
     "YOLOv5": "wtkit.detect.model",
@@ -36,15 +35,4 @@ _EXPORTS: dict[str, str] = {
 
 __all__ = sorted(_EXPORTS)
 
-
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'wtkit.detect' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -358,6 +358,20 @@ class YOLOv5(nn.Module):
                 module.fuse()
         return self
 
+    @torch.no_grad()
+    def calibrate_batchnorm(self, images: torch.Tensor) -> YOLOv5:
+        """Set every BatchNorm's running statistics to those of one batch (in place); returns ``self``
+        in eval mode. A randomly initialised network calibrated so gives outputs that depend on the
+        image, as a trained one does (benchmarks and tests of untrained models)."""
+        bns = [m for m in self.modules() if isinstance(m, nn.BatchNorm2d)]
+        for bn in bns:
+            bn.momentum = 1.0
+        self.train()
+        self(images)
+        for bn in bns:
+            bn.momentum = BN_MOMENTUM
+        return self.eval()
+
     @property
     def is_fused(self) -> bool:
         """True once :meth:`fuse` has folded the BatchNorms."""
