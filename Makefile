@@ -7,6 +7,7 @@ WTKIT := $(VENV)/bin/wtkit
 STAMP := $(VENV)/.installed
 DEMO ?= runs/demo
 DEMO_WEIGHTS ?= weights/wtkit-yolov5s-turbine.pt
+WTA_WEIGHTS ?= weights/wtkit-yolov5s-turbine-wta.pt
 
 .PHONY: venv install demo test lint bench clean
 
@@ -32,6 +33,8 @@ demo: $(STAMP)
 	$(WTKIT) import-masks --images data/real-demo/images --masks data/real-demo/masks --out $(DEMO)/real --overwrite
 	$(WTKIT) eval --map --data $(DEMO)/real/data.yaml --split val --weights $(DEMO_WEIGHTS) --imgsz 640 --batch 4 \
 		--json-out $(DEMO)/real/metrics.json --error-figures $(DEMO)/real/errors
+	$(WTKIT) eval --map --data $(DEMO)/real/data.yaml --split val --weights $(WTA_WEIGHTS) --imgsz 640 --batch 4 \
+		--json-out $(DEMO)/real/metrics_wta.json
 	$(WTKIT) train-policy --steps 600 --weights $(DEMO_WEIGHTS) --project $(DEMO) --name policy --seed 0
 	$(WTKIT) eval --policy $(DEMO)/policy/model.zip --episodes 5 --json-out $(DEMO)/policy/eval.json --plots $(DEMO)/policy/eval
 	$(WTKIT) eval --policy $(DEMO)/policy/model.zip --perception oracle --episodes 10 \
@@ -45,7 +48,8 @@ demo: $(STAMP)
 	@echo "  detector/               2-epoch fine-tune (weights, results.csv, plots)"
 	@echo "  eval/                   mAP report (metrics.json) and plots"
 	@echo "  real/                   4 real UAV photographs (data/real-demo, WTA, Apache-2.0) as a dataset with per-turbine"
-	@echo "                          boxes, the shipped detector's mAP on them and its worst errors (errors/)"
+	@echo "                          boxes, the shipped detector's mAP on them and its worst errors (errors/), and the"
+	@echo "                          real-tuned detector's (metrics_wta.json; it was trained on these photographs)"
 	@echo "  policy/                 600-step DQN run with the shipped detector in the loop (model.zip, plots),"
 	@echo "                          its evaluation table (eval.json) and the oracle ablation (eval_oracle.json)"
 	@echo "  shipped-policy/         the shipped DQN (weights/wtkit-dqn-turbine.zip) on 8 episodes, and a video"

@@ -100,10 +100,20 @@ def wtkit(*args: str) -> None:
     subprocess.run(cmd, check=True)
 
 
+def resumable(last: Path) -> bool:
+    """Whether ``last.pt`` still holds the training state (a run that was stopped before its end)."""
+    import torch
+
+    return "train_state" in torch.load(last, map_location="cpu", weights_only=True)
+
+
 def train(arm: str, key: str, n: int, data: Path, runs: Path, weights: str, imgsz: int, batch: int) -> Path:
     run = runs / f"{arm}-n{key}"
     last, best = run / "weights" / "last.pt", run / "weights" / "best.pt"
     if (run / "done").exists():
+        return best
+    if last.exists() and not resumable(last):  # finished (the trainer strips the state at the end)
+        (run / "done").write_text("finished\n")
         return best
     if last.exists():
         wtkit("train-detector", str(last), "--resume", "--workers", "1")

@@ -37,3 +37,23 @@ def test_shipped_detector_metadata(path: Path):
     assert strings, "the checkpoint records its training arguments"
     absolute = [s for s in strings if s.startswith(("/", "~")) or (len(s) > 2 and s[1] == ":" and s[2] in "\\/")]
     assert not absolute, f"{path.name}: machine paths in the metadata: {absolute}"
+
+
+def test_the_real_tuned_detector_learned_the_photographs(tmp_path: Path):
+    """The real-tuned detector was trained on WTA photographs, the demo's four among them: on those it
+    scores well above the synthetic-only detector it started from (a wrong or stale file would not)."""
+    pytest.importorskip("torch")
+    from wtkit.data.real import ImportConfig, import_masks
+    from wtkit.detect.settings import DetectorSettings
+    from wtkit.eval.run import MapEvalConfig, run_map_eval
+
+    demo = REPO_ROOT / "data" / "real-demo"
+    import_masks(ImportConfig(images=demo / "images", masks=demo / "masks", out=tmp_path / "real"))
+    scores = {}
+    for name in ("wtkit-yolov5s-turbine", "wtkit-yolov5s-turbine-wta"):
+        settings = DetectorSettings(str(REPO_ROOT / "weights" / f"{name}.pt"), imgsz=640, conf=0.001, iou=0.6,
+                                    device="cpu")
+        report = run_map_eval(MapEvalConfig(data=tmp_path / "real" / "data.yaml", split="val", detector=settings,
+                                            batch=4))
+        scores[name] = report.result.yolo.map50
+    assert scores["wtkit-yolov5s-turbine-wta"] > scores["wtkit-yolov5s-turbine"] + 0.1
