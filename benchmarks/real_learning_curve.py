@@ -165,7 +165,7 @@ def plot(rows: list[dict], zero: dict, site: str, path: Path) -> None:
         ax.axhline(zero[key], color="grey", lw=1, label="synthetic, zero-shot")
         ax.set_xscale("log")
         ticks = sorted({r["photos"] for r in rows})
-        ax.set_xticks(ticks, [str(t) for t in ticks])
+        ax.set_xticks(ticks, [str(t) for t in ticks], rotation=45)
         ax.minorticks_off()
         ax.set_xlabel("training photographs")
         ax.set_ylabel(f"mAP50 on {site} (held out)")

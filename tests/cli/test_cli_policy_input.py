@@ -87,7 +87,7 @@ def test_yolo_with_the_shipped_detector_is_the_default(tmp_path: Path, monkeypat
     assert (seen[0].perception, seen[0].weights) == ("yolo", SHIPPED_DETECTOR)
     env = gymnasium.make(ENV_ID, config=SMALL)
     try:
-        assert env.unwrapped.perception == "yolo" and {"rotor", "blade"} <= set(env.unwrapped._detector.names)
+        assert env.unwrapped.perception == "yolo" and {"rotor", "blade"} <= set(env.unwrapped.detector.names)
     finally:
         env.close()
 

@@ -340,7 +340,7 @@ def test_environment_flies_with_an_onnx_detector(tmp_path: Path) -> None:
               "detector_conf": 0.05, "track_conf": 0.05, "track_target": False, "start_tries": 2}
     env = gymnasium.make("wtkit/TurbineInspection-v0", perception="yolo", weights=model_file, config=config)
     observations = []
-    for detector in (env.unwrapped._detector, Detector(ckpt, imgsz=160, conf=0.05, device="cpu")):
+    for detector in (env.unwrapped.detector, Detector(ckpt, imgsz=160, conf=0.05, device="cpu")):
         env.unwrapped._detector = detector  # the same scene, seeded, seen by either backend
         obs, _ = env.reset(seed=0)
         observations.append(np.stack([obs, env.step(6)[0]]))

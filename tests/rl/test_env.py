@@ -177,7 +177,7 @@ def test_yolo_perception_wiring_with_a_tiny_random_detector(tmp_path):
         weights=weights,
         config={**SMALL, "detector_imgsz": 160, "start_tries": 2, "detector_threads": 2},
     )
-    detector = env.unwrapped._detector
+    detector = env.unwrapped.detector
     seen_threads = []
     predict = detector.predict
 
