@@ -41,8 +41,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from wtkit.data.yolo import IMAGE_SUFFIXES
+from wtkit.eval.run import report_path as rel  # reports and run settings name no machine path
+
 ROOT = Path(__file__).resolve().parent.parent
-IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"}
 ARMS = ("ft10", "ft0", "scratch")
 LABELS = {"ft10": "synthetic + freeze 10", "ft0": "synthetic + freeze 0", "scratch": "from scratch"}
 
@@ -50,14 +52,6 @@ LABELS = {"ft10": "synthetic + freeze 10", "ft0": "synthetic + freeze 0", "scrat
 def epochs_for(n: int) -> int:
     """Training epochs for ``n`` photographs: about 2,400 images seen, 30 to 60 epochs."""
     return min(60, max(30, math.ceil(2400 / n)))
-
-
-def rel(path: Path) -> str:
-    """``path`` relative to the current folder when under it (reports name no machine path)."""
-    try:
-        return str(path.resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(path)
 
 
 def parse_arm(text: str) -> tuple[str, list[str]]:
@@ -85,8 +79,7 @@ def write_lists(dataset: Path, lists: Path, val_photos: int, seed: int) -> tuple
 
 def data_yaml(lists: Path, names: list[str], key: str, pool: list[str], val: list[str]) -> Path:
     (lists / f"train_{key}.txt").write_text("".join(p + "\n" for p in pool))
-    if not (lists / "val.txt").exists():
-        (lists / "val.txt").write_text("".join(p + "\n" for p in val))
+    (lists / "val.txt").write_text("".join(p + "\n" for p in val))
     path = lists / f"data_{key}.yaml"
     path.write_text(yaml.safe_dump({"path": ".", "train": f"train_{key}.txt", "val": "val.txt",
                                     "nc": len(names), "names": names}, sort_keys=False))
