@@ -338,13 +338,17 @@ def test_environment_flies_with_an_onnx_detector(tmp_path: Path) -> None:
     model_file = export_detector_onnx(ckpt, tmp_path / "env.onnx", imgsz=160, dynamic=True).path
     config = {"width": 160, "height": 120, "depth_width": 80, "depth_height": 60, "detector_imgsz": 160,
               "detector_conf": 0.05, "track_conf": 0.05, "track_target": False, "start_tries": 2}
-    env = gymnasium.make("wtkit/TurbineInspection-v0", perception="yolo", weights=model_file, config=config)
+    envs = (  # the same scene, seeded, seen by either backend
+        gymnasium.make("wtkit/TurbineInspection-v0", perception="yolo", weights=model_file, config=config),
+        gymnasium.make("wtkit/TurbineInspection-v0", perception="yolo", config=config,
+                       detector=Detector(ckpt, imgsz=160, conf=0.05, device="cpu")),
+    )
     observations = []
-    for detector in (env.unwrapped.detector, Detector(ckpt, imgsz=160, conf=0.05, device="cpu")):
-        env.unwrapped._detector = detector  # the same scene, seeded, seen by either backend
+    for env in envs:
         obs, _ = env.reset(seed=0)
         observations.append(np.stack([obs, env.step(6)[0]]))
-    env.close()
+        env.close()
+    assert [type(env.unwrapped.detector.model).__name__ for env in envs] == ["OnnxYOLOv5", "YOLOv5"]
     assert observations[0].shape == (2, env.observation_space.shape[0])
     assert observations[1][:, 0].any()  # the detector saw a box, so the comparison means something
     np.testing.assert_allclose(observations[0], observations[1], atol=1e-4)
