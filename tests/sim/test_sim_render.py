@@ -9,7 +9,8 @@ import pytest
 
 from wtkit.errors import ConfigError
 from wtkit.sim import CLASS_NAMES, Simulator, load_scene_config, sample_scene
-from wtkit.sim.params import hub_position, look_at_camera
+from wtkit.sim.params import hub_position
+from wtkit.sim.sampling import look_at_camera
 
 W, H = 160, 120
 

@@ -11,7 +11,8 @@ import pytest
 
 from wtkit.sim import CameraParams, MainTurbine, Simulator, load_scene_config, sample_scene
 from wtkit.sim.drone import DroneConfig
-from wtkit.sim.params import hub_position, look_at_camera
+from wtkit.sim.params import hub_position
+from wtkit.sim.sampling import look_at_camera
 
 W, H = 96, 72
 

@@ -32,8 +32,8 @@ from wtkit.sim.params import (
     SceneParams,
     SkyParams,
     TurbineParams,
-    sample_scene,
 )
+from wtkit.sim.sampling import sample_scene
 from wtkit.sim.sensors import BodyImage, MainTurbine
 from wtkit.sim.simulator import Simulator
 from wtkit.sim.world import BladeInfo, TurbineInfo

@@ -115,6 +115,13 @@ class CameraConfig:
         450.0, "highest camera height above ground or sea (m); far cameras get a flatter elevation"
     )
     min_distance_m: float = _f(20.0, "closest camera distance to the hub (m)")
+    blade_closeup_prob: float = _f(
+        0.0, "probability of a blade close-up: the camera a few metres from a point on one blade"
+    )
+    blade_closeup_distance_m: Range = _f((4.0, 30.0), "blade close-up: camera distance to the blade point (m)")
+    blade_closeup_span: Range = _f(
+        (0.2, 1.0), "blade close-up: the point's distance from the hub as a fraction of the rotor radius"
+    )
     near_m: float = _f(0.5, "near clip plane (m)")
     far_m: float = _f(
         5000.0, "far clip plane for the rendered bodies (m); ground and sky extend to the horizon"
@@ -128,6 +135,9 @@ class CameraConfig:
         check_range("camera.target_jitter", self.target_jitter, 0.0, 5.0)
         _check_prob("camera.tower_look_prob", self.tower_look_prob)
         _check_prob("camera.background_prob", self.background_prob)
+        _check_prob("camera.blade_closeup_prob", self.blade_closeup_prob)
+        check_range("camera.blade_closeup_distance_m", self.blade_closeup_distance_m, 1.0, None)
+        check_range("camera.blade_closeup_span", self.blade_closeup_span, 0.0, 1.0)
         check_range("camera.roll_deg", self.roll_deg, -180.0, 180.0)
         check_value("camera.min_height_m", self.min_height_m, 0.0)
         if self.max_height_m < self.min_height_m:
@@ -245,6 +255,31 @@ class DistractorConfig:
 
 
 @dataclass(frozen=True)
+class PylonConfig:
+    """Electricity pylons and power lines: unlabelled distractors (onshore only), see docs/scene.md."""
+
+    prob: float = _f(0.0, "probability that a power line on lattice pylons crosses the scene")
+    count: tuple[int, int] = _f((2, 6), "pylons along the line (inclusive integer range)")
+    height_m: Range = _f((25.0, 60.0), "pylon height (m)")
+    span_m: Range = _f((150.0, 400.0), "distance between neighbouring pylons (m)")
+    distance_m: Range = _f(
+        (60.0, 1500.0), "ground distance from the camera to the middle of the line (m, log-uniform)"
+    )
+    sag: Range = _f((0.02, 0.05), "conductor sag at mid-span as a fraction of the span")
+
+    def __post_init__(self) -> None:
+        _check_prob("pylons.prob", self.prob)
+        if self.count[0] < 2 or self.count[0] > self.count[1]:
+            raise ConfigError(
+                f"pylons.count: {list(self.count)} (expected [min, max] integers with 2 <= min <= max)"
+            )
+        check_range("pylons.height_m", self.height_m, 5.0, 200.0)
+        check_range("pylons.span_m", self.span_m, 20.0, 2000.0)
+        check_range("pylons.distance_m", self.distance_m, 1.0, None)
+        check_range("pylons.sag", self.sag, 0.0, 0.2)
+
+
+@dataclass(frozen=True)
 class EffectsConfig:
     """Sensor effects applied with albumentations after haze (probabilities and strengths)."""
 
@@ -301,6 +336,7 @@ class SceneConfig:
     distractors: DistractorConfig = field(
         default_factory=DistractorConfig, metadata={"doc": "other turbines"}
     )
+    pylons: PylonConfig = field(default_factory=PylonConfig, metadata={"doc": "power lines (distractors)"})
     effects: EffectsConfig = field(default_factory=EffectsConfig, metadata={"doc": "sensor effects"})
 
 

@@ -52,6 +52,12 @@ camera:  # camera placement
   max_height_m: 450.0
   # closest camera distance to the hub (m)
   min_distance_m: 20.0
+  # probability of a blade close-up: the camera a few metres from a point on one blade
+  blade_closeup_prob: 0.0
+  # blade close-up: camera distance to the blade point (m)
+  blade_closeup_distance_m: [4.0, 30.0]
+  # blade close-up: the point's distance from the hub as a fraction of the rotor radius
+  blade_closeup_span: [0.2, 1.0]
   # near clip plane (m)
   near_m: 0.5
   # far clip plane for the rendered bodies (m); ground and sky extend to the horizon
@@ -106,6 +112,20 @@ distractors:  # other turbines
   yaw_jitter_deg: 8.0
   # give distractors collision shapes too (the main turbine always has them; costs ~3 ms each)
   collision_shapes: false
+
+pylons:  # power lines (distractors)
+  # probability that a power line on lattice pylons crosses the scene
+  prob: 0.0
+  # pylons along the line (inclusive integer range)
+  count: [2, 6]
+  # pylon height (m)
+  height_m: [25.0, 60.0]
+  # distance between neighbouring pylons (m)
+  span_m: [150.0, 400.0]
+  # ground distance from the camera to the middle of the line (m, log-uniform)
+  distance_m: [60.0, 1500.0]
+  # conductor sag at mid-span as a fraction of the span
+  sag: [0.02, 0.05]
 
 effects:  # sensor effects
   # apply the sensor effects at all

@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 
 from wtkit.errors import ConfigError
-from wtkit.sim.background import BackgroundBank, background
+from wtkit.sim.background import BackgroundBank, background, ground_light
 from wtkit.sim.bullet import load_pybullet, quiet_c_output
 from wtkit.sim.camera import CameraParams, linear_depth, sphere_in_view
 from wtkit.sim.config import SceneConfig
@@ -19,6 +19,7 @@ from wtkit.sim.effects import apply_effects, build_effects, haze_pixels
 from wtkit.sim.frame import DepthImage, Frame, SceneObject
 from wtkit.sim.geometry import TurbineGeometry
 from wtkit.sim.params import SceneParams, hub_position
+from wtkit.sim.pylons import draw_pylons
 from wtkit.sim.sensors import BodyImage, MainTurbine
 from wtkit.sim.shadows import shadow_factor, shadow_mask
 from wtkit.sim.silhouette import rasterise_groups
@@ -258,6 +259,11 @@ class Simulator:
         rgb = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if bg.shape[:2] != (h, w) else bg
         # the bodies' pixels, hazed, over the background (flat indices: bodies cover a small area)
         haze_pixels(rgb, body_idx, body_depth, params.haze.beta_per_m, air, rgba.reshape(-1, 4)[body_idx, :3])
+        if params.pylons is not None:
+            draw_pylons(
+                rgb, camera, params.pylons, params.haze.beta_per_m, air, ground_light(params.light), body_idx,
+                body_depth,
+            )
         t2 = time.perf_counter()
         objects = self._objects(camera)
         t3 = time.perf_counter()
