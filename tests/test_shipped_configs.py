@@ -9,11 +9,18 @@ import pytest
 DATA = Path(__file__).resolve().parents[1] / "data"
 KIND = {
     "close-range.yaml": "scene",
+    "close-range-pylons.yaml": "scene",
+    "close-range-transfer.yaml": "scene",
+    "scene-pylons.yaml": "scene",
+    "scene-transfer.yaml": "scene",
     "offshore-dusk.yaml": "scene",
     "hyp-continue.yaml": "hyp",
     "hyp-finetune.yaml": "hyp",
     "env-idle-machine.yaml": "env",
     "turbines-with-close-range.yaml": "dataset",
+    "ablation-control.yaml": "dataset",
+    "ablation-pylons.yaml": "dataset",
+    "ablation-transfer.yaml": "dataset",
 }
 
 
@@ -41,5 +48,29 @@ def test_shipped_yaml_loads(name):
         from wtkit.data.yolo import load_data_yaml
 
         spec = load_data_yaml(path)
-        assert spec.root == DATA and spec.names == ("rotor", "blade", "tower")
-        assert spec.sources("train") == (DATA / "turbines-seed0/images/train", DATA / "close/train/images/train")
+        assert spec.names == ("rotor", "blade", "tower")
+        if name.startswith("ablation-"):
+            root = DATA / "ablation" / name.removeprefix("ablation-").removesuffix(".yaml")
+            assert spec.root == root
+            assert spec.sources("train") == (root / "default/images/train", root / "close/images/train")
+        else:
+            assert spec.root == DATA
+            assert spec.sources("train") == (DATA / "turbines-seed0/images/train", DATA / "close/train/images/train")
+
+
+@pytest.mark.parametrize("arm", ["pylons", "transfer"])
+def test_ablation_scenes_differ_from_their_base_only_by_the_arm(arm):
+    """The arms' scenes are the default and close-range scenes with pylons (and close-ups) added."""
+    import dataclasses
+
+    from wtkit.sim import load_scene_config
+
+    closeup = {"pylons": (0.0, 0.0), "transfer": (0.1, 0.3)}[arm]
+    for base, variant, close_p in ((None, f"scene-{arm}.yaml", closeup[0]),
+                                   (DATA / "close-range.yaml", f"close-range-{arm}.yaml", closeup[1])):
+        want = load_scene_config(base)
+        want = dataclasses.replace(
+            want, pylons=dataclasses.replace(want.pylons, prob=0.4),
+            camera=dataclasses.replace(want.camera, blade_closeup_prob=close_p),
+        )
+        assert load_scene_config(DATA / variant) == want
