@@ -9,7 +9,9 @@ settings; only the scene differs. Arms:
 - ``pylons``: the same plus power lines on lattice pylons (``data/scene-pylons.yaml``,
   ``data/close-range-pylons.yaml``);
 - ``transfer``: pylons plus blade close-ups (``data/scene-transfer.yaml``,
-  ``data/close-range-transfer.yaml``).
+  ``data/close-range-transfer.yaml``);
+- ``detail``: pylons, blade close-ups and fine ground detail (``data/scene-detail.yaml``,
+  ``data/close-range-detail.yaml``).
 
 Every arm's ``last.pt`` (no selection on a validation split: the arms' validation splits differ)
 and the starting weights are scored with ``wtkit eval --map`` on the real photographs of
@@ -20,7 +22,7 @@ them with the training time, ``--out/ablation.png`` plots them. Datasets are gen
 ``data/ablation/<arm>``, runs under ``--runs``; a killed run resumes when the script is started
 again, finished steps are skipped.
 
-Usage: ``python benchmarks/scene_ablation.py [--arm control --arm pylons --arm transfer]
+Usage: ``python benchmarks/scene_ablation.py [--arm control --arm pylons --arm transfer --arm detail]
 [--real data/wta] [--synthetic data/test-seed1] [--epochs 8] [--out docs/scene-ablation]``
 """
 
@@ -41,6 +43,7 @@ SCENES = {  # arm: (default-type scene, close-range-type scene)
     "control": (None, DATA / "close-range.yaml"),
     "pylons": (DATA / "scene-pylons.yaml", DATA / "close-range-pylons.yaml"),
     "transfer": (DATA / "scene-transfer.yaml", DATA / "close-range-transfer.yaml"),
+    "detail": (DATA / "scene-detail.yaml", DATA / "close-range-detail.yaml"),
 }
 PARTS = (("default", 1000, 30), ("close", 500, 31))  # folder, images, seed (90 % train, 10 % val)
 START = "start"  # the row of the starting weights

@@ -13,6 +13,8 @@ KIND = {
     "close-range-transfer.yaml": "scene",
     "scene-pylons.yaml": "scene",
     "scene-transfer.yaml": "scene",
+    "scene-detail.yaml": "scene",
+    "close-range-detail.yaml": "scene",
     "offshore-dusk.yaml": "scene",
     "hyp-continue.yaml": "hyp",
     "hyp-finetune.yaml": "hyp",
@@ -21,6 +23,7 @@ KIND = {
     "ablation-control.yaml": "dataset",
     "ablation-pylons.yaml": "dataset",
     "ablation-transfer.yaml": "dataset",
+    "ablation-detail.yaml": "dataset",
 }
 
 
@@ -58,19 +61,21 @@ def test_shipped_yaml_loads(name):
             assert spec.sources("train") == (DATA / "turbines-seed0/images/train", DATA / "close/train/images/train")
 
 
-@pytest.mark.parametrize("arm", ["pylons", "transfer"])
+@pytest.mark.parametrize("arm", ["pylons", "transfer", "detail"])
 def test_ablation_scenes_differ_from_their_base_only_by_the_arm(arm):
-    """The arms' scenes are the default and close-range scenes with pylons (and close-ups) added."""
+    """The arms' scenes are the default and close-range scenes with pylons (close-ups, ground detail) added."""
     import dataclasses
 
     from wtkit.sim import load_scene_config
 
-    closeup = {"pylons": (0.0, 0.0), "transfer": (0.1, 0.3)}[arm]
+    closeup = {"pylons": (0.0, 0.0), "transfer": (0.1, 0.3), "detail": (0.1, 0.3)}[arm]
+    detail = (0.4, 1.2) if arm == "detail" else (0.0, 0.0)
     for base, variant, close_p in ((None, f"scene-{arm}.yaml", closeup[0]),
                                    (DATA / "close-range.yaml", f"close-range-{arm}.yaml", closeup[1])):
         want = load_scene_config(base)
         want = dataclasses.replace(
             want, pylons=dataclasses.replace(want.pylons, prob=0.4),
             camera=dataclasses.replace(want.camera, blade_closeup_prob=close_p),
+            environment=dataclasses.replace(want.environment, ground_detail=detail),
         )
         assert load_scene_config(DATA / variant) == want

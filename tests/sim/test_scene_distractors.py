@@ -1,4 +1,4 @@
-"""Power lines on lattice pylons (unlabelled distractors) and blade close-up cameras."""
+"""Power lines on lattice pylons (unlabelled distractors), blade close-up cameras and fine ground detail."""
 
 from __future__ import annotations
 
@@ -130,3 +130,24 @@ def test_bad_pylon_and_closeup_settings_are_named():
         load_scene_config(None, {"pylons.prob": 1.5})
     with pytest.raises(ConfigError, match=r"camera\.blade_closeup_span"):
         load_scene_config(None, {"camera.blade_closeup_span": [0.5, 1.5]})
+
+
+def test_ground_detail_sharpens_the_land_and_leaves_turbines_and_labels_alone(cfg, sim):
+    import cv2
+
+    detailed = dataclasses.replace(cfg, environment=dataclasses.replace(cfg.environment, ground_detail=(1.0, 1.0)))
+    prm = sample_scene(np.random.default_rng([8, 0]), detailed, W, H)
+    assert prm.ground_detail == 1.0 and "ground_detail" in prm.to_dict()
+    assert SceneParams.from_dict(json.loads(json.dumps(prm.to_dict()))) == prm
+    assert "ground_detail" not in sample_scene(np.random.default_rng([8, 0]), cfg, W, H).to_dict()
+    frame = sim.render(prm)
+    bare = sim.render(dataclasses.replace(prm, ground_detail=0.0))
+    assert frame.objects == bare.objects
+    body = frame.seg >= 0
+    np.testing.assert_array_equal(frame.rgb[body], bare.rgb[body])
+    land = np.isfinite(frame.depth) & ~body  # the ground's pixels (the sky has no depth)
+    grey = [cv2.Laplacian(cv2.cvtColor(f.rgb, cv2.COLOR_RGB2GRAY).astype(np.float32), cv2.CV_32F)
+            for f in (frame, bare)]
+    assert grey[0][land].var() > 5 * grey[1][land].var()  # the photographs' ground is far sharper than a render's
+    sea = dataclasses.replace(prm, ground=dataclasses.replace(prm.ground, offshore=True))
+    np.testing.assert_array_equal(sim.render(sea).rgb, sim.render(dataclasses.replace(sea, ground_detail=0.0)).rgb)

@@ -38,7 +38,7 @@ def fractal_noise(
     return img.astype(np.float32)
 
 
-def _wrap(x: np.ndarray, n: float) -> np.ndarray:
+def wrap_coords(x: np.ndarray, n: float) -> np.ndarray:
     """``x`` modulo ``n`` for float32 texture coordinates (``np.mod`` is ~30x slower on float32).
 
     The result lies in [0, n]; ``n`` itself wraps to texel 0 under ``cv2.BORDER_WRAP``.
@@ -321,7 +321,7 @@ def background(
     footprint = dist * n2 / (f * np.maximum(-dz, np.float32(1e-6)) * np.sqrt(n2))
     tint = np.asarray(ground.tint, np.float32) * light_rgb
     # a low-frequency brightness modulation with a period unrelated to the texture tile hides tiling
-    lx, ly = _wrap(gx / np.float32(11.3), GROUND_N), _wrap(gy / np.float32(11.3), GROUND_N)
+    lx, ly = wrap_coords(gx / np.float32(11.3), GROUND_N), wrap_coords(gy / np.float32(11.3), GROUND_N)
     patch = cv2.remap(
         bank.sea[(ground.index + 1) % len(bank.sea)], lx, ly, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP
     )
@@ -336,8 +336,8 @@ def background(
         tex = bank.sea[ground.index % len(bank.sea)]
         wave = cv2.remap(
             tex,
-            _wrap(gx / m, GROUND_N),
-            _wrap(gy / m, GROUND_N),
+            wrap_coords(gx / m, GROUND_N),
+            wrap_coords(gy / m, GROUND_N),
             cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_WRAP,
         )
@@ -354,7 +354,7 @@ def background(
     else:
         m = np.float32(LAND_M_PER_PX)
         i = ground.index % len(bank.land)
-        mx, my = _wrap(gx / m, GROUND_N), _wrap(gy / m, GROUND_N)
+        mx, my = wrap_coords(gx / m, GROUND_N), wrap_coords(gy / m, GROUND_N)
         fx, fy = cv2.convertMaps(mx, my, cv2.CV_16SC2)  # fixed-point once for both lookups
         sharp = cv2.remap(bank.land[i], fx, fy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
         soft = cv2.remap(bank.land_blur[i], fx, fy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)

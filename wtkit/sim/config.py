@@ -215,10 +215,14 @@ class EnvironmentConfig:
         (6.0, 60.0), "meteorological visibility (km); haze extinction = 3.912 / visibility"
     )
     haze_log_uniform: bool = _f(True, "sample the visibility log-uniformly")
+    ground_detail: Range = _f(
+        (0.0, 0.0), "contrast of the fine land detail (scrub, stones, soil at full resolution); 0 = none"
+    )
 
     def __post_init__(self) -> None:
         _check_prob("environment.offshore_prob", self.offshore_prob)
         check_range("environment.visibility_km", self.visibility_km, 0.05, None)
+        check_range("environment.ground_detail", self.ground_detail, 0.0, 1.5)
 
 
 @dataclass(frozen=True)

@@ -96,6 +96,8 @@ environment:  # ground, sea, haze
   visibility_km: [6.0, 60.0]
   # sample the visibility log-uniformly
   haze_log_uniform: true
+  # contrast of the fine land detail (scrub, stones, soil at full resolution); 0 = none
+  ground_detail: [0.0, 0.0]
 
 distractors:  # other turbines
   # number of other turbines (inclusive integer range)

@@ -116,6 +116,7 @@ class SceneParams:
     haze: HazeParams
     effects_seed: int
     pylons: PylonParams | None = None  # a power line crossing the scene (unlabelled)
+    ground_detail: float = 0.0  # contrast of the fine land detail (wtkit.sim.terrain)
 
     @property
     def turbines(self) -> tuple[TurbineParams, ...]:
@@ -125,11 +126,14 @@ class SceneParams:
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of floats, ints, strings, bools and lists (fields in declaration order).
 
-        ``pylons`` is left out when the scene has none (the form scenes had before it existed).
+        ``pylons`` and ``ground_detail`` are left out when the scene has neither (the form scenes
+        had before they existed).
         """
         d = _plain(self)
         if self.pylons is None:
             del d["pylons"]
+        if self.ground_detail == 0.0:
+            del d["ground_detail"]
         return d
 
     @classmethod
@@ -152,6 +156,7 @@ class SceneParams:
             haze=make(HazeParams, data["haze"]),
             effects_seed=int(data["effects_seed"]),
             pylons=PylonParams.from_dict(data["pylons"]) if data.get("pylons") else None,
+            ground_detail=float(data.get("ground_detail", 0.0)),
         )
 
 

@@ -240,6 +240,7 @@ def sample_scene(rng: np.random.Generator, cfg: SceneConfig, width: int, height:
     if cfg.pylons.prob > 0 and not offshore and rng.random() < cfg.pylons.prob:
         keep_out = [(t.base_xyz[0], t.base_xyz[1], t.rotor_radius_m + 15.0) for t in (main, *distractors)]
         pylons = sample_pylons(rng, cfg.pylons, cam, [*keep_out, (cam.position[0], cam.position[1], 15.0)])
+    detail = uniform(rng, env.ground_detail) if env.ground_detail[1] > 0 and not offshore else 0.0
     return SceneParams(
         turbine=main,
         distractors=tuple(distractors),
@@ -250,6 +251,7 @@ def sample_scene(rng: np.random.Generator, cfg: SceneConfig, width: int, height:
         haze=haze,
         effects_seed=effects_seed,
         pylons=pylons,
+        ground_detail=detail,
     )
 
 

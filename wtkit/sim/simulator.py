@@ -23,6 +23,7 @@ from wtkit.sim.pylons import draw_pylons
 from wtkit.sim.sensors import BodyImage, MainTurbine
 from wtkit.sim.shadows import shadow_factor, shadow_mask
 from wtkit.sim.silhouette import rasterise_groups
+from wtkit.sim.terrain import apply_ground_detail
 from wtkit.sim.world import (
     PART_BLADE0,
     PART_HUB,
@@ -257,6 +258,7 @@ class Simulator:
             self._ground_shadow(camera),
         )
         rgb = cv2.resize(bg, (w, h), interpolation=cv2.INTER_LINEAR) if bg.shape[:2] != (h, w) else bg
+        apply_ground_detail(rgb, camera, params.ground, params.ground_detail, params.haze.beta_per_m)
         # the bodies' pixels, hazed, over the background (flat indices: bodies cover a small area)
         haze_pixels(rgb, body_idx, body_depth, params.haze.beta_per_m, air, rgba.reshape(-1, 4)[body_idx, :3])
         if params.pylons is not None:
