@@ -1,4 +1,4 @@
-"""The shipped policy: trained with the shipped detector in the loop, and flown by `wtkit eval` as it is."""
+"""The shipped policy: yolo perception with the shipped detector, and flown by `wtkit eval` as it is."""
 
 from __future__ import annotations
 
@@ -15,7 +15,9 @@ POLICY = Path("weights") / "wtkit-dqn-turbine.zip"
 DETECTOR = Path("weights") / "wtkit-yolov5s-turbine.pt"
 
 
-def test_the_shipped_policy_was_trained_with_the_shipped_detector_in_the_loop():
+def test_the_shipped_policy_flies_with_the_shipped_detector_and_its_card_names_both():
+    """The policy's run record points at the shipped detector's path; the card names the file now there
+    (the policy's evaluation with it) and the policy file by their hashes."""
     from wtkit.rl.policy_io import check_spaces, env_spaces, file_sha256, read_policy_file
 
     pf = read_policy_file(ROOT / POLICY)
