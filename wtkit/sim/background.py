@@ -306,19 +306,10 @@ def background(
         return out, air
     sl = slice(int(rows[0]), int(rows[-1]) + 1)
     dx, dy, dz, below = dx[sl], dy[sl], dz[sl], below[sl]
-    cz = np.float32(max(cam.position[2], 1e-3))
-    t = np.minimum(cz / np.maximum(-dz, np.float32(1e-6)), np.float32(2.0e5))  # planar depth to z=0
-    n2 = dx * dx + dy * dy + dz * dz
-    dist = t * np.sqrt(n2)  # ray length (m)
-    rot = math.radians(ground.rotation_deg)
-    c, s_ = np.float32(math.cos(rot)), np.float32(math.sin(rot))
-    wx = np.float32(cam.position[0]) + t * dx
-    wy = np.float32(cam.position[1]) + t * dy
-    gx = wx * c - wy * s_ + np.float32(ground.offset_xy_m[0])
-    gy = wx * s_ + wy * c + np.float32(ground.offset_xy_m[1])
+    neg, n2, dist, gx, gy = ground_hits(cam, ground, dx, dy, dz)
     f = np.float32(cam.focal_px() / scale)
     # metres of ground per pixel along the view; textures fade out where it exceeds the texel size
-    footprint = dist * n2 / (f * np.maximum(-dz, np.float32(1e-6)) * np.sqrt(n2))
+    footprint = dist * n2 / (f * neg * np.sqrt(n2))
     tint = np.asarray(ground.tint, np.float32) * light_rgb
     # a low-frequency brightness modulation with a period unrelated to the texture tile hides tiling
     lx, ly = wrap_coords(gx / np.float32(11.3), GROUND_N), wrap_coords(gy / np.float32(11.3), GROUND_N)
@@ -365,6 +356,31 @@ def background(
     region = out[sl]  # whole rows: contiguous, written in place
     cv2.copyTo(cv2.convertScaleAbs(col_g), below.view(np.uint8), region)  # col_g >= 0: saturating cast
     return out, air
+
+
+def ground_hits(
+    cam: CameraParams, ground: object, dx: np.ndarray, dy: np.ndarray, dz: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where pixel rays (components ``dx, dy, dz`` of :meth:`CameraParams.ray_components`) meet the ground z=0.
+
+    Returns:
+        ``(neg, n2, dist, gx, gy)`` (float32): ``-dz`` clamped to >= 1e-6, the squared length of the
+        ray components, the ray length to the ground (m; planar depth capped at 200 km), and the
+        hit point in the ground textures' frame (``ground.rotation_deg`` and ``ground.offset_xy_m``
+        applied, m).
+    """
+    cz = np.float32(max(cam.position[2], 1e-3))
+    neg = np.maximum(-dz, np.float32(1e-6))
+    t = np.minimum(cz / neg, np.float32(2.0e5))  # planar depth to z=0
+    n2 = dx * dx + dy * dy + dz * dz
+    dist = t * np.sqrt(n2)  # ray length (m)
+    rot = math.radians(ground.rotation_deg)
+    c, s = np.float32(math.cos(rot)), np.float32(math.sin(rot))
+    wx = np.float32(cam.position[0]) + t * dx
+    wy = np.float32(cam.position[1]) + t * dy
+    gx = wx * c - wy * s + np.float32(ground.offset_xy_m[0])
+    gy = wx * s + wy * c + np.float32(ground.offset_xy_m[1])
+    return neg, n2, dist, gx, gy
 
 
 def ground_depth(cam: CameraParams) -> np.ndarray:

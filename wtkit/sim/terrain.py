@@ -13,12 +13,11 @@ haze fades all of it. Turbines are composited afterwards and keep their pixels.
 from __future__ import annotations
 
 import functools
-import math
 
 import cv2
 import numpy as np
 
-from wtkit.sim.background import GROUND_N, fractal_noise, wrap_coords
+from wtkit.sim.background import GROUND_N, fractal_noise, ground_hits, wrap_coords
 from wtkit.sim.camera import CameraParams
 
 DETAIL_M_PER_PX = (0.35, 1.6)  # fine and coarse octave
@@ -60,18 +59,9 @@ def apply_ground_detail(
         return
     r0, r1 = int(rows[0]), int(rows[-1]) + 1
     dx, dy, dz, below = dx[r0:r1], dy[r0:r1], dz[r0:r1], below[r0:r1]
-    cz = np.float32(max(cam.position[2], 1e-3))
-    neg = np.maximum(-dz, np.float32(1e-6))
-    t = np.minimum(cz / neg, np.float32(2.0e5))
-    n = np.sqrt(dx * dx + dy * dy + dz * dz)
-    dist = t * n
-    rot = math.radians(ground.rotation_deg)
-    c, s = np.float32(math.cos(rot)), np.float32(math.sin(rot))
-    wx = np.float32(cam.position[0]) + t * dx
-    wy = np.float32(cam.position[1]) + t * dy
-    gx = wx * c - wy * s + np.float32(ground.offset_xy_m[0])
-    gy = wx * s + wy * c + np.float32(ground.offset_xy_m[1])
-    footprint = np.maximum(dist * n / (np.float32(cam.focal_px() / 2) * neg) / np.float32(2.0), np.float32(1e-6))
+    neg, n2, dist, gx, gy = ground_hits(cam, ground, dx, dy, dz)
+    footprint = np.maximum(dist * np.sqrt(n2) / (np.float32(cam.focal_px() / 2) * neg) / np.float32(2.0),
+                           np.float32(1e-6))  # metres of ground per full-resolution pixel
     keep = np.float32(strength) * np.exp(-np.float32(beta_per_m) * dist) * below
     y0, y1 = min(2 * r0, h), min(2 * r1, h)
     size = (w, y1 - y0)
