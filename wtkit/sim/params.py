@@ -155,7 +155,7 @@ class SceneParams:
             ground=make(GroundParams, data["ground"]),
             haze=make(HazeParams, data["haze"]),
             effects_seed=int(data["effects_seed"]),
-            pylons=PylonParams.from_dict(data["pylons"]) if data.get("pylons") else None,
+            pylons=make(PylonParams, data["pylons"]) if data.get("pylons") else None,
             ground_detail=float(data.get("ground_detail", 0.0)),
         )
 

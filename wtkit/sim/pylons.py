@@ -14,13 +14,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import cv2
 import numpy as np
 
 from wtkit.sim.camera import CameraParams
-from wtkit.sim.config import PylonConfig
 
 _SHIFT = 4  # fixed-point bits of the line end points given to cv2.line (1/16 pixel)
 _WIRE_POINTS = 12  # points per conductor span
@@ -54,74 +52,6 @@ class PylonParams:
     steel_colour: tuple[float, float, float]
     wire_colour: tuple[float, float, float]
     links: tuple[bool, ...]
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> PylonParams:
-        """Inverse of ``dataclasses.asdict`` after a JSON round trip (lists back to tuples)."""
-
-        def tup(v: Any) -> Any:
-            return tuple(tup(x) for x in v) if isinstance(v, list) else v
-
-        return cls(**{k: tup(v) for k, v in data.items()})
-
-
-def _uniform(rng: np.random.Generator, r: tuple[float, float]) -> float:
-    return float(rng.uniform(r[0], r[1])) if r[1] > r[0] else float(r[0])
-
-
-def sample_pylons(
-    rng: np.random.Generator,
-    cfg: PylonConfig,
-    cam: CameraParams,
-    keep_out: list[tuple[float, float, float]],
-) -> PylonParams | None:
-    """A power line crossing the camera's view, or None when it would stand inside ``keep_out``.
-
-    Args:
-        rng: the image's generator (called only when the scene has pylons).
-        cfg: the scene's pylon ranges.
-        cam: the image's camera; the line's middle lies in its horizontal field of view.
-        keep_out: ``(x, y, radius)`` discs (m) no pylon may stand in (turbines, the camera).
-    """
-    eye = np.asarray(cam.position, dtype=np.float64)
-    fwd = np.asarray(cam.target, dtype=np.float64) - eye
-    heading = math.atan2(fwd[1], fwd[0])
-    hfov = math.atan(math.tan(math.radians(cam.fov_deg) / 2) * cam.width / cam.height)
-    n = int(rng.integers(cfg.count[0], cfg.count[1] + 1))
-    span = _uniform(rng, cfg.span_m)
-    route = float(rng.uniform(0.0, 180.0))
-    lo, hi = cfg.distance_m
-    dist = float(math.exp(rng.uniform(math.log(lo), math.log(hi)))) if hi > lo else float(lo)
-    ang = heading + float(rng.uniform(-1.0, 1.0)) * hfov
-    mid = eye[:2] + dist * np.array([math.cos(ang), math.sin(ang)])
-    along = np.array([math.cos(math.radians(route)), math.sin(math.radians(route))])
-    phase = float(rng.uniform(0.0, 1.0))
-    feet = [mid + (k - (n - 1) / 2 + phase - 0.5) * span * along for k in range(n)]
-    clear = [all(math.hypot(f[0] - x, f[1] - y) > r for x, y, r in keep_out) for f in feet]
-    positions = tuple((float(f[0]), float(f[1])) for f, ok in zip(feet, clear, strict=True) if ok)
-    if len(positions) < 1:
-        return None
-    kept = [k for k, ok in enumerate(clear) if ok]
-    links = tuple(b - a == 1 for a, b in zip(kept, kept[1:], strict=False))
-    height = _uniform(rng, cfg.height_m)
-    n_arms = int(rng.integers(1, 4))
-    levels = tuple(sorted(float(v) for v in rng.uniform(0.55, 0.88, n_arms)))
-    arms = tuple(float(rng.uniform(0.12, 0.24)) * height for _ in range(n_arms))
-    grey = float(rng.uniform(0.42, 0.72))
-    steel = tuple(float(np.clip(grey * j, 0.0, 1.0)) for j in rng.uniform(0.96, 1.04, 3))
-    wire = float(rng.uniform(0.2, 0.8))
-    return PylonParams(
-        positions_xy=positions,
-        heading_deg=route,
-        height_m=height,
-        base_half_width_m=float(rng.uniform(0.07, 0.12)) * height,
-        arm_levels=levels,
-        arm_half_length_m=arms,
-        sag=_uniform(rng, cfg.sag),
-        steel_colour=steel,
-        wire_colour=(wire, wire, wire),
-        links=links,
-    )
 
 
 def _lattice(p: PylonParams, foot: np.ndarray) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], list[np.ndarray]]:

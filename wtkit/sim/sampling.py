@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from wtkit.sim.camera import CameraParams, sphere_in_view
-from wtkit.sim.config import CameraConfig, SceneConfig
+from wtkit.sim.config import CameraConfig, PylonConfig, SceneConfig
 from wtkit.sim.params import (
     SKY_KINDS,
     GroundParams,
@@ -28,7 +28,7 @@ from wtkit.sim.params import (
     sample_turbine,
     uniform,
 )
-from wtkit.sim.pylons import sample_pylons
+from wtkit.sim.pylons import PylonParams
 from wtkit.sim.world import blade_rotation
 
 
@@ -111,6 +111,60 @@ def sample_blade_closeup(
     eye[2] = max(eye[2], cfg.min_height_m)
     target = point + float(rng.uniform(-0.1, 0.1)) * t.rotor_radius_m * span
     return look_at_camera(eye, target, uniform(rng, cfg.roll_deg), fov, width, height, cfg.near_m, cfg.far_m)
+
+
+def sample_pylons(
+    rng: np.random.Generator,
+    cfg: PylonConfig,
+    cam: CameraParams,
+    keep_out: list[tuple[float, float, float]],
+) -> PylonParams | None:
+    """A power line crossing the camera's view, or None when it would stand inside ``keep_out``.
+
+    Args:
+        rng: the image's generator (called only when the scene has pylons).
+        cfg: the scene's pylon ranges.
+        cam: the image's camera; the line's middle lies in its horizontal field of view.
+        keep_out: ``(x, y, radius)`` discs (m) no pylon may stand in (turbines, the camera).
+    """
+    eye = np.asarray(cam.position, dtype=np.float64)
+    fwd = np.asarray(cam.target, dtype=np.float64) - eye
+    heading = math.atan2(fwd[1], fwd[0])
+    hfov = math.atan(math.tan(math.radians(cam.fov_deg) / 2) * cam.width / cam.height)
+    n = int(rng.integers(cfg.count[0], cfg.count[1] + 1))
+    span = uniform(rng, cfg.span_m)
+    route = float(rng.uniform(0.0, 180.0))
+    dist = log_uniform(rng, cfg.distance_m)
+    ang = heading + float(rng.uniform(-1.0, 1.0)) * hfov
+    mid = eye[:2] + dist * np.array([math.cos(ang), math.sin(ang)])
+    along = np.array([math.cos(math.radians(route)), math.sin(math.radians(route))])
+    phase = float(rng.uniform(0.0, 1.0))
+    feet = [mid + (k - (n - 1) / 2 + phase - 0.5) * span * along for k in range(n)]
+    clear = [all(math.hypot(f[0] - x, f[1] - y) > r for x, y, r in keep_out) for f in feet]
+    positions = tuple((float(f[0]), float(f[1])) for f, ok in zip(feet, clear, strict=True) if ok)
+    if len(positions) < 1:
+        return None
+    kept = [k for k, ok in enumerate(clear) if ok]
+    links = tuple(b - a == 1 for a, b in zip(kept, kept[1:], strict=False))
+    height = uniform(rng, cfg.height_m)
+    n_arms = int(rng.integers(1, 4))
+    levels = tuple(sorted(float(v) for v in rng.uniform(0.55, 0.88, n_arms)))
+    arms = tuple(float(rng.uniform(0.12, 0.24)) * height for _ in range(n_arms))
+    grey = float(rng.uniform(0.42, 0.72))
+    steel = tuple(float(np.clip(grey * j, 0.0, 1.0)) for j in rng.uniform(0.96, 1.04, 3))
+    wire = float(rng.uniform(0.2, 0.8))
+    return PylonParams(
+        positions_xy=positions,
+        heading_deg=route,
+        height_m=height,
+        base_half_width_m=float(rng.uniform(0.07, 0.12)) * height,
+        arm_levels=levels,
+        arm_half_length_m=arms,
+        sag=uniform(rng, cfg.sag),
+        steel_colour=steel,
+        wire_colour=(wire, wire, wire),
+        links=links,
+    )
 
 
 def _place_distractors(
