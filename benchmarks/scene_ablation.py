@@ -11,7 +11,9 @@ settings; only the scene differs. Arms:
 - ``transfer``: pylons plus blade close-ups (``data/scene-transfer.yaml``,
   ``data/close-range-transfer.yaml``);
 - ``detail``: pylons, blade close-ups and fine ground detail (``data/scene-detail.yaml``,
-  ``data/close-range-detail.yaml``).
+  ``data/close-range-detail.yaml``);
+- ``exposure``: ``detail`` plus the camera's automatic exposure and a steeper tone curve
+  (``data/scene-exposure.yaml``, ``data/close-range-exposure.yaml``).
 
 Every arm's ``last.pt`` (no selection on a validation split: the arms' validation splits differ)
 and the starting weights are scored with ``wtkit eval --map`` on the real photographs of
@@ -22,7 +24,7 @@ them with the training time, ``--out/ablation.png`` plots them. Datasets are gen
 ``data/ablation/<arm>``, runs under ``--runs``; a killed run resumes when the script is started
 again, finished steps are skipped.
 
-Usage: ``python benchmarks/scene_ablation.py [--arm control --arm pylons --arm transfer --arm detail]
+Usage: ``python benchmarks/scene_ablation.py [--arm control --arm pylons --arm transfer --arm detail --arm exposure]
 [--real data/wta] [--synthetic data/test-seed1] [--epochs 8] [--out docs/scene-ablation]``
 """
 
@@ -44,6 +46,7 @@ SCENES = {  # arm: (default-type scene, close-range-type scene)
     "pylons": (DATA / "scene-pylons.yaml", DATA / "close-range-pylons.yaml"),
     "transfer": (DATA / "scene-transfer.yaml", DATA / "close-range-transfer.yaml"),
     "detail": (DATA / "scene-detail.yaml", DATA / "close-range-detail.yaml"),
+    "exposure": (DATA / "scene-exposure.yaml", DATA / "close-range-exposure.yaml"),
 }
 PARTS = (("default", 1000, 30), ("close", 500, 31))  # folder, images, seed (90 % train, 10 % val)
 START = "start"  # the row of the starting weights

@@ -15,6 +15,8 @@ KIND = {
     "scene-transfer.yaml": "scene",
     "scene-detail.yaml": "scene",
     "close-range-detail.yaml": "scene",
+    "scene-exposure.yaml": "scene",
+    "close-range-exposure.yaml": "scene",
     "offshore-dusk.yaml": "scene",
     "hyp-continue.yaml": "hyp",
     "hyp-finetune.yaml": "hyp",
@@ -24,6 +26,7 @@ KIND = {
     "ablation-pylons.yaml": "dataset",
     "ablation-transfer.yaml": "dataset",
     "ablation-detail.yaml": "dataset",
+    "ablation-exposure.yaml": "dataset",
 }
 
 
@@ -61,15 +64,16 @@ def test_shipped_yaml_loads(name):
             assert spec.sources("train") == (DATA / "turbines-seed0/images/train", DATA / "close/train/images/train")
 
 
-@pytest.mark.parametrize("arm", ["pylons", "transfer", "detail"])
+@pytest.mark.parametrize("arm", ["pylons", "transfer", "detail", "exposure"])
 def test_ablation_scenes_differ_from_their_base_only_by_the_arm(arm):
-    """The arms' scenes are the default and close-range scenes with pylons (close-ups, ground detail) added."""
+    """The arms' scenes: the default and close-range scenes plus pylons (close-ups, ground detail, exposure)."""
     import dataclasses
 
     from wtkit.sim import load_scene_config
 
-    closeup = {"pylons": (0.0, 0.0), "transfer": (0.1, 0.3), "detail": (0.1, 0.3)}[arm]
-    detail = (0.4, 1.2) if arm == "detail" else (0.0, 0.0)
+    closeup = {"pylons": (0.0, 0.0), "transfer": (0.1, 0.3), "detail": (0.1, 0.3), "exposure": (0.1, 0.3)}[arm]
+    detail = (0.4, 1.2) if arm in ("detail", "exposure") else (0.0, 0.0)
+    exposure = (0.8, (1.0, 1.8)) if arm == "exposure" else (0.0, (1.0, 1.0))
     for base, variant, close_p in ((None, f"scene-{arm}.yaml", closeup[0]),
                                    (DATA / "close-range.yaml", f"close-range-{arm}.yaml", closeup[1])):
         want = load_scene_config(base)
@@ -77,5 +81,6 @@ def test_ablation_scenes_differ_from_their_base_only_by_the_arm(arm):
             want, pylons=dataclasses.replace(want.pylons, prob=0.4),
             camera=dataclasses.replace(want.camera, blade_closeup_prob=close_p),
             environment=dataclasses.replace(want.environment, ground_detail=detail),
+            effects=dataclasses.replace(want.effects, auto_exposure_prob=exposure[0], tone_contrast=exposure[1]),
         )
         assert load_scene_config(DATA / variant) == want

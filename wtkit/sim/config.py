@@ -305,6 +305,11 @@ class EffectsConfig:
     hue: float = _f(0.02, "hue jitter (+-fraction of the hue circle)")
     jpeg_prob: float = _f(0.2, "probability of a JPEG compression round trip (~1.6 ms)")
     jpeg_quality: tuple[int, int] = _f((50, 95), "JPEG quality range")
+    auto_exposure_prob: float = _f(
+        0.0, "probability of the camera's automatic exposure: the image scaled to a drawn mean luminance"
+    )
+    exposure_target: Range = _f((0.37, 0.45), "auto exposure: target mean luminance (0-1)")
+    tone_contrast: Range = _f((1.0, 1.0), "auto exposure: contrast gain of the tone curve about the target")
 
     def __post_init__(self) -> None:
         for name in (
@@ -314,6 +319,7 @@ class EffectsConfig:
             "gauss_noise_prob",
             "colour_jitter_prob",
             "jpeg_prob",
+            "auto_exposure_prob",
         ):
             _check_prob(f"effects.{name}", getattr(self, name))
         check_range("effects.motion_blur_px", self.motion_blur_px, 3, 101)
@@ -324,6 +330,8 @@ class EffectsConfig:
             check_value(f"effects.{name}", getattr(self, name), 0.0, 1.0)
         check_value("effects.hue", self.hue, 0.0, 0.5)
         check_range("effects.jpeg_quality", self.jpeg_quality, 1, 100)
+        check_range("effects.exposure_target", self.exposure_target, 0.05, 0.95)
+        check_range("effects.tone_contrast", self.tone_contrast, 0.25, 4.0)
 
 
 @dataclass(frozen=True)

@@ -162,3 +162,9 @@ effects:  # sensor effects
   jpeg_prob: 0.2
   # JPEG quality range
   jpeg_quality: [50, 95]
+  # probability of the camera's automatic exposure: the image scaled to a drawn mean luminance
+  auto_exposure_prob: 0.0
+  # auto exposure: target mean luminance (0-1)
+  exposure_target: [0.37, 0.45]
+  # auto exposure: contrast gain of the tone curve about the target
+  tone_contrast: [1.0, 1.0]

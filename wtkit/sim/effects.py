@@ -78,7 +78,8 @@ class SensorEffects:
 
     albumentations applies motion blur, defocus, colour jitter and ISO noise, then a Gaussian grain
     is added from a bank precomputed once (a random window of it per image: a fresh 640x480 normal
-    draw costs ~7 ms, the window ~0.3 ms), then albumentations' JPEG round trip.
+    draw costs ~7 ms, the window ~0.3 ms), then, with ``auto_exposure_prob``, the camera's automatic
+    exposure and tone curve (:func:`auto_expose`), then albumentations' JPEG round trip.
 
     Args:
         cfg: effect probabilities and strengths.
@@ -146,8 +147,52 @@ class SensorEffects:
             k = float(rng.uniform(*cfg.gauss_noise_std)) * 255.0 / NOISE_UNIT
             grain = bank[oy : oy + h, ox : ox + w]
             out = cv2.addWeighted(np.ascontiguousarray(out), 1.0, grain, k, -128.0 * k)
+        if cfg.auto_exposure_prob > 0.0:  # its own stream: scenes without it keep their bytes
+            rng_e = np.random.default_rng([seed, 2])
+            if rng_e.random() < cfg.auto_exposure_prob:
+                target = float(rng_e.uniform(*cfg.exposure_target))
+                out = auto_expose(np.ascontiguousarray(out), target, float(rng_e.uniform(*cfg.tone_contrast)))
         self._after.set_random_seed(seed)
         return self._after(image=out)["image"]
+
+
+def exposure_curve(rgb: np.ndarray, target: float, contrast: float = 1.0, iterations: int = 4) -> np.ndarray:
+    """The (256,) uint8 tone curve that gives ``rgb`` a mean luminance of ``target`` (0-1).
+
+    The curve is a gain (the exposure) followed by a contrast of ``contrast`` about the target
+    luminance, clipped to 0-255. The gain is solved on the luminance histogram of every fourth pixel
+    in each direction: first ``target / mean``, then corrected ``iterations`` times for the clipping.
+
+    Args:
+        rgb: (H, W, 3) uint8 RGB image.
+        target: mean luminance wanted (fraction of 255).
+        contrast: slope of the curve about the target (1 = exposure only).
+    """
+    import cv2
+
+    grey = cv2.cvtColor(np.ascontiguousarray(rgb[::4, ::4]), cv2.COLOR_RGB2GRAY)
+    hist = np.bincount(grey.ravel(), minlength=256).astype(np.float64)
+    hist /= max(hist.sum(), 1.0)
+    v = np.arange(256, dtype=np.float64)
+    t = target * 255.0
+    gain = t / max(float(hist @ v), 1.0)
+    for _ in range(iterations):
+        mean = float(hist @ np.clip(t + contrast * (gain * v - t), 0.0, 255.0))
+        gain *= t / max(mean, 1e-3)
+    return np.clip(t + contrast * (gain * v - t) + 0.5, 0.0, 255.0).astype(np.uint8)
+
+
+def auto_expose(rgb: np.ndarray, target: float, contrast: float = 1.0) -> np.ndarray:
+    """``rgb`` (uint8 RGB) through :func:`exposure_curve`: a camera's automatic exposure and tone curve.
+
+    UAV photographs come out of the camera's automatic exposure in a narrow band of mean luminance
+    (0.37-0.45 for the WTA photographs, ``docs/real/domain_gap.json``) with a steeper tone curve than
+    a render's; this maps a render there. The same curve is applied to each channel (hue kept up to
+    clipping).
+    """
+    import cv2
+
+    return cv2.LUT(rgb, exposure_curve(rgb, target, contrast))
 
 
 def build_effects(cfg: EffectsConfig) -> SensorEffects | None:
