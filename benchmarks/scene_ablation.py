@@ -13,7 +13,9 @@ settings; only the scene differs. Arms:
 - ``detail``: pylons, blade close-ups and fine ground detail (``data/scene-detail.yaml``,
   ``data/close-range-detail.yaml``);
 - ``exposure``: ``detail`` plus the camera's automatic exposure and a steeper tone curve
-  (``data/scene-exposure.yaml``, ``data/close-range-exposure.yaml``).
+  (``data/scene-exposure.yaml``, ``data/close-range-exposure.yaml``);
+- ``dry``: ``exposure`` plus dry land, the green fields turned towards soil and scrub
+  (``data/scene-dry.yaml``, ``data/close-range-dry.yaml``).
 
 Every arm's ``last.pt`` (no selection on a validation split: the arms' validation splits differ)
 and the starting weights are scored with ``wtkit eval --map`` on the real photographs of
@@ -24,7 +26,8 @@ them with the training time, ``--out/ablation.png`` plots them. Datasets are gen
 ``data/ablation/<arm>``, runs under ``--runs``; a killed run resumes when the script is started
 again, finished steps are skipped.
 
-Usage: ``python benchmarks/scene_ablation.py [--arm control --arm pylons --arm transfer --arm detail --arm exposure]
+Usage: ``python benchmarks/scene_ablation.py [--arm control --arm pylons --arm transfer --arm detail --arm exposure
+--arm dry]
 [--real data/wta] [--synthetic data/test-seed1] [--epochs 8] [--out docs/scene-ablation]``
 """
 
@@ -47,6 +50,7 @@ SCENES = {  # arm: (default-type scene, close-range-type scene)
     "transfer": (DATA / "scene-transfer.yaml", DATA / "close-range-transfer.yaml"),
     "detail": (DATA / "scene-detail.yaml", DATA / "close-range-detail.yaml"),
     "exposure": (DATA / "scene-exposure.yaml", DATA / "close-range-exposure.yaml"),
+    "dry": (DATA / "scene-dry.yaml", DATA / "close-range-dry.yaml"),
 }
 PARTS = (("default", 1000, 30), ("close", 500, 31))  # folder, images, seed (90 % train, 10 % val)
 START = "start"  # the row of the starting weights

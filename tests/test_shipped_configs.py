@@ -17,6 +17,8 @@ KIND = {
     "close-range-detail.yaml": "scene",
     "scene-exposure.yaml": "scene",
     "close-range-exposure.yaml": "scene",
+    "scene-dry.yaml": "scene",
+    "close-range-dry.yaml": "scene",
     "offshore-dusk.yaml": "scene",
     "hyp-continue.yaml": "hyp",
     "hyp-finetune.yaml": "hyp",
@@ -27,6 +29,7 @@ KIND = {
     "ablation-transfer.yaml": "dataset",
     "ablation-detail.yaml": "dataset",
     "ablation-exposure.yaml": "dataset",
+    "ablation-dry.yaml": "dataset",
 }
 
 
@@ -64,23 +67,24 @@ def test_shipped_yaml_loads(name):
             assert spec.sources("train") == (DATA / "turbines-seed0/images/train", DATA / "close/train/images/train")
 
 
-@pytest.mark.parametrize("arm", ["pylons", "transfer", "detail", "exposure"])
+@pytest.mark.parametrize("arm", ["pylons", "transfer", "detail", "exposure", "dry"])
 def test_ablation_scenes_differ_from_their_base_only_by_the_arm(arm):
     """The arms' scenes: the default and close-range scenes plus pylons (close-ups, ground detail, exposure)."""
     import dataclasses
 
     from wtkit.sim import load_scene_config
 
-    closeup = {"pylons": (0.0, 0.0), "transfer": (0.1, 0.3), "detail": (0.1, 0.3), "exposure": (0.1, 0.3)}[arm]
-    detail = (0.4, 1.2) if arm in ("detail", "exposure") else (0.0, 0.0)
-    exposure = (0.8, (1.0, 1.8)) if arm == "exposure" else (0.0, (1.0, 1.0))
+    closeup = (0.0, 0.0) if arm == "pylons" else (0.1, 0.3)
+    detail = (0.4, 1.2) if arm in ("detail", "exposure", "dry") else (0.0, 0.0)
+    exposure = (0.8, (1.0, 1.8)) if arm in ("exposure", "dry") else (0.0, (1.0, 1.0))
+    dry = (0.0, 1.0) if arm == "dry" else (0.0, 0.0)
     for base, variant, close_p in ((None, f"scene-{arm}.yaml", closeup[0]),
                                    (DATA / "close-range.yaml", f"close-range-{arm}.yaml", closeup[1])):
         want = load_scene_config(base)
         want = dataclasses.replace(
             want, pylons=dataclasses.replace(want.pylons, prob=0.4),
             camera=dataclasses.replace(want.camera, blade_closeup_prob=close_p),
-            environment=dataclasses.replace(want.environment, ground_detail=detail),
+            environment=dataclasses.replace(want.environment, ground_detail=detail, dry_land=dry),
             effects=dataclasses.replace(want.effects, auto_exposure_prob=exposure[0], tone_contrast=exposure[1]),
         )
         assert load_scene_config(DATA / variant) == want

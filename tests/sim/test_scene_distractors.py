@@ -1,4 +1,4 @@
-"""Power lines on lattice pylons (unlabelled distractors), blade close-up cameras and fine ground detail."""
+"""Power lines on lattice pylons (unlabelled distractors), blade close-up cameras, fine ground detail, dry land."""
 
 from __future__ import annotations
 
@@ -151,3 +151,27 @@ def test_ground_detail_sharpens_the_land_and_leaves_turbines_and_labels_alone(cf
     assert grey[0][land].var() > 5 * grey[1][land].var()  # the photographs' ground is far sharper than a render's
     sea = dataclasses.replace(prm, ground=dataclasses.replace(prm.ground, offshore=True))
     np.testing.assert_array_equal(sim.render(sea).rgb, sim.render(dataclasses.replace(sea, ground_detail=0.0)).rgb)
+
+
+def test_dry_land_turns_the_fields_ochre_and_leaves_turbines_labels_and_brightness_alone(cfg, sim):
+    import cv2
+
+    dry = dataclasses.replace(cfg, environment=dataclasses.replace(cfg.environment, dry_land=(1.0, 1.0)))
+    prm = sample_scene(np.random.default_rng([8, 1]), dry, W, H)
+    assert prm.ground.dryness == 1.0 and "dryness" in prm.to_dict()["ground"]
+    assert SceneParams.from_dict(json.loads(json.dumps(prm.to_dict()))) == prm
+    plain = sample_scene(np.random.default_rng([8, 1]), cfg, W, H)
+    assert "dryness" not in plain.to_dict()["ground"]
+    assert plain == dataclasses.replace(prm, ground=dataclasses.replace(prm.ground, dryness=0.0))  # drawn last
+    frame, bare = sim.render(prm), sim.render(plain)
+    assert frame.objects == bare.objects
+    body = frame.seg >= 0
+    np.testing.assert_array_equal(frame.rgb[body], bare.rgb[body])
+    land = np.isfinite(frame.depth) & ~body
+    hsv = [cv2.cvtColor(f.rgb, cv2.COLOR_RGB2HSV)[land] for f in (frame, bare)]
+    grey = [cv2.cvtColor(f.rgb, cv2.COLOR_RGB2GRAY)[land].astype(np.float64) for f in (frame, bare)]
+    assert abs(grey[0].mean() - grey[1].mean()) < 2.0  # luminance kept
+    assert np.median(hsv[0][:, 0]) < np.median(hsv[1][:, 0]) - 10  # OpenCV hue: green ~45, ochre ~18 (haze: bluer)
+    sea = dataclasses.replace(prm, ground=dataclasses.replace(prm.ground, offshore=True))
+    bare_sea = dataclasses.replace(plain, ground=dataclasses.replace(plain.ground, offshore=True))
+    np.testing.assert_array_equal(sim.render(sea).rgb, sim.render(bare_sea).rgb)

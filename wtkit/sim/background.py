@@ -351,11 +351,27 @@ def background(
         soft = cv2.remap(bank.land_blur[i], fx, fy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
         fade = np.clip(np.float32(1.5) * m / np.maximum(footprint, np.float32(1e-6)), 0.0, 1.0)
         mix = cv2.blendLinear(sharp, soft, fade, np.float32(1.0) - fade)  # sharp texture up close
+        if ground.dryness > 0.0:
+            mix = cv2.transform(mix, dry_land(ground.dryness))
         k = (np.float32(1.0) + np.float32(0.18) * patch) * keep
         col_g = mix.astype(np.float32) * (k[..., None] * tint) + (np.float32(1.0) - trans)[..., None] * air
     region = out[sl]  # whole rows: contiguous, written in place
     cv2.copyTo(cv2.convertScaleAbs(col_g), below.view(np.uint8), region)  # col_g >= 0: saturating cast
     return out, air
+
+
+DRY_SOIL = (1.15, 1.0, 0.78)  # relative RGB of dry soil and scrub at equal luminance (ochre-grey)
+
+
+def dry_land(dryness: float) -> np.ndarray:
+    """(3, 3) float32 colour matrix turning land colours ``dryness`` (0-1) of the way to dry soil and scrub.
+
+    Dry land keeps each colour's luminance (Rec. 601 weights) and takes the hue of :data:`DRY_SOIL`:
+    the green patchwork becomes the ochre, grey and olive of Mediterranean hills (the WTA photographs)
+    while its pattern and brightness stay.
+    """
+    dry = np.outer(np.asarray(DRY_SOIL, np.float64), [0.299, 0.587, 0.114])
+    return ((1.0 - dryness) * np.eye(3) + dryness * dry).astype(np.float32)
 
 
 def ground_hits(

@@ -218,11 +218,15 @@ class EnvironmentConfig:
     ground_detail: Range = _f(
         (0.0, 0.0), "contrast of the fine land detail (scrub, stones, soil at full resolution); 0 = none"
     )
+    dry_land: Range = _f(
+        (0.0, 0.0), "how far the land's colours turn from green fields to dry soil and scrub (0 = none, 1 = fully)"
+    )
 
     def __post_init__(self) -> None:
         _check_prob("environment.offshore_prob", self.offshore_prob)
         check_range("environment.visibility_km", self.visibility_km, 0.05, None)
         check_range("environment.ground_detail", self.ground_detail, 0.0, 1.5)
+        check_range("environment.dry_land", self.dry_land, 0.0, 1.0)
 
 
 @dataclass(frozen=True)

@@ -98,6 +98,8 @@ environment:  # ground, sea, haze
   haze_log_uniform: true
   # contrast of the fine land detail (scrub, stones, soil at full resolution); 0 = none
   ground_detail: [0.0, 0.0]
+  # how far the land's colours turn from green fields to dry soil and scrub (0 = none, 1 = fully)
+  dry_land: [0.0, 0.0]
 
 distractors:  # other turbines
   # number of other turbines (inclusive integer range)

@@ -93,6 +93,7 @@ class GroundParams:
     offset_xy_m: tuple[float, float]
     rotation_deg: float
     tint: tuple[float, float, float]
+    dryness: float = 0.0  # land colours turned towards dry soil and scrub (wtkit.sim.background.dry_land)
 
 
 @dataclass(frozen=True)
@@ -126,10 +127,12 @@ class SceneParams:
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of floats, ints, strings, bools and lists (fields in declaration order).
 
-        ``pylons`` and ``ground_detail`` are left out when the scene has neither (the form scenes
-        had before they existed).
+        ``pylons``, ``ground_detail`` and ``ground.dryness`` are left out when the scene has none of
+        them (the form scenes had before they existed).
         """
         d = _plain(self)
+        if self.ground.dryness == 0.0:
+            del d["ground"]["dryness"]
         if self.pylons is None:
             del d["pylons"]
         if self.ground_detail == 0.0:

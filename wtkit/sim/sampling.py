@@ -295,6 +295,8 @@ def sample_scene(rng: np.random.Generator, cfg: SceneConfig, width: int, height:
         keep_out = [(t.base_xyz[0], t.base_xyz[1], t.rotor_radius_m + 15.0) for t in (main, *distractors)]
         pylons = sample_pylons(rng, cfg.pylons, cam, [*keep_out, (cam.position[0], cam.position[1], 15.0)])
     detail = uniform(rng, env.ground_detail) if env.ground_detail[1] > 0 and not offshore else 0.0
+    if env.dry_land[1] > 0 and not offshore:
+        ground = dataclasses.replace(ground, dryness=uniform(rng, env.dry_land))
     return SceneParams(
         turbine=main,
         distractors=tuple(distractors),
