@@ -25,7 +25,7 @@ install: $(STAMP)
 # (a short DQN run with the shipped detector in the loop, yolo perception, then the oracle ablation).
 demo: $(STAMP)
 	$(WTKIT) gen-data --out $(DEMO)/data --num-images 48 --seed 0 --workers 2 --resolution 320x240 --overwrite \
-		--config data/scene-detail.yaml
+		--config data/scene-exposure.yaml
 	$(WTKIT) detect $(DEMO)/data/images/val --weights $(DEMO_WEIGHTS) --imgsz 320 --out $(DEMO)/detect --save-txt --save-json
 	$(WTKIT) train-detector --data $(DEMO)/data/data.yaml --weights $(DEMO_WEIGHTS) --epochs 2 --imgsz 320 --batch 8 \
 		--workers 0 --project $(DEMO) --name detector --exist-ok
@@ -44,8 +44,8 @@ demo: $(STAMP)
 		--video $(DEMO)/shipped-policy/videos --video-episodes 1
 	@echo ""
 	@echo "demo results in $(DEMO)/:"
-	@echo "  data/preview.jpg        labelled synthetic images of the shipped detector's last training scenes (power"
-	@echo "                          lines, blade close-ups, ground detail: data/scene-detail.yaml; dataset: data/data.yaml)"
+	@echo "  data/preview.jpg        labelled synthetic images of the shipped detector's last training scenes (power lines,"
+	@echo "                          blade close-ups, ground detail, auto exposure: data/scene-exposure.yaml; data/data.yaml)"
 	@echo "  detect/                 shipped detector's boxes on the val images"
 	@echo "  detector/               2-epoch fine-tune (weights, results.csv, plots)"
 	@echo "  eval/                   mAP report (metrics.json) and plots"
@@ -70,6 +70,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_train.py
 	$(PY) benchmarks/bench_env.py
 	$(PY) benchmarks/bench_pylons.py
+	$(PY) benchmarks/bench_exposure.py
 
 clean:
 	rm -rf runs $(VENV) .pytest_cache

@@ -15,7 +15,9 @@ settings; only the scene differs. Arms:
 - ``exposure``: ``detail`` plus the camera's automatic exposure and a steeper tone curve
   (``data/scene-exposure.yaml``, ``data/close-range-exposure.yaml``);
 - ``dry``: ``exposure`` plus dry land, the green fields turned towards soil and scrub
-  (``data/scene-dry.yaml``, ``data/close-range-dry.yaml``).
+  (``data/scene-dry.yaml``, ``data/close-range-dry.yaml``);
+- ``framing``: ``exposure`` with larger rotors and nearer neighbours in the default-type scenes, the box
+  sizes of the photographs (``data/scene-framing.yaml``, ``data/close-range-framing.yaml``).
 
 Every arm's ``last.pt`` (no selection on a validation split: the arms' validation splits differ)
 and the starting weights are scored with ``wtkit eval --map`` on the real photographs of
@@ -27,7 +29,7 @@ them with the training time, ``--out/ablation.png`` plots them. Datasets are gen
 again, finished steps are skipped.
 
 Usage: ``python benchmarks/scene_ablation.py [--arm control --arm pylons --arm transfer --arm detail --arm exposure
---arm dry]
+--arm dry --arm framing]
 [--real data/wta] [--synthetic data/test-seed1] [--epochs 8] [--out docs/scene-ablation]``
 """
 
@@ -51,6 +53,7 @@ SCENES = {  # arm: (default-type scene, close-range-type scene)
     "detail": (DATA / "scene-detail.yaml", DATA / "close-range-detail.yaml"),
     "exposure": (DATA / "scene-exposure.yaml", DATA / "close-range-exposure.yaml"),
     "dry": (DATA / "scene-dry.yaml", DATA / "close-range-dry.yaml"),
+    "framing": (DATA / "scene-framing.yaml", DATA / "close-range-framing.yaml"),
 }
 PARTS = (("default", 1000, 30), ("close", 500, 31))  # folder, images, seed (90 % train, 10 % val)
 START = "start"  # the row of the starting weights

@@ -19,6 +19,8 @@ KIND = {
     "close-range-exposure.yaml": "scene",
     "scene-dry.yaml": "scene",
     "close-range-dry.yaml": "scene",
+    "scene-framing.yaml": "scene",
+    "close-range-framing.yaml": "scene",
     "offshore-dusk.yaml": "scene",
     "hyp-continue.yaml": "hyp",
     "hyp-finetune.yaml": "hyp",
@@ -30,6 +32,7 @@ KIND = {
     "ablation-detail.yaml": "dataset",
     "ablation-exposure.yaml": "dataset",
     "ablation-dry.yaml": "dataset",
+    "ablation-framing.yaml": "dataset",
 }
 
 
@@ -67,16 +70,16 @@ def test_shipped_yaml_loads(name):
             assert spec.sources("train") == (DATA / "turbines-seed0/images/train", DATA / "close/train/images/train")
 
 
-@pytest.mark.parametrize("arm", ["pylons", "transfer", "detail", "exposure", "dry"])
+@pytest.mark.parametrize("arm", ["pylons", "transfer", "detail", "exposure", "dry", "framing"])
 def test_ablation_scenes_differ_from_their_base_only_by_the_arm(arm):
-    """The arms' scenes: the default and close-range scenes plus pylons (close-ups, ground detail, exposure)."""
+    """The arms' scenes: the default and close-range scenes plus pylons (close-ups, detail, exposure, ...)."""
     import dataclasses
 
     from wtkit.sim import load_scene_config
 
     closeup = (0.0, 0.0) if arm == "pylons" else (0.1, 0.3)
-    detail = (0.4, 1.2) if arm in ("detail", "exposure", "dry") else (0.0, 0.0)
-    exposure = (0.8, (1.0, 1.8)) if arm in ("exposure", "dry") else (0.0, (1.0, 1.0))
+    detail = (0.4, 1.2) if arm in ("detail", "exposure", "dry", "framing") else (0.0, 0.0)
+    exposure = (0.8, (1.0, 1.8)) if arm in ("exposure", "dry", "framing") else (0.0, (1.0, 1.0))
     dry = (0.0, 1.0) if arm == "dry" else (0.0, 0.0)
     for base, variant, close_p in ((None, f"scene-{arm}.yaml", closeup[0]),
                                    (DATA / "close-range.yaml", f"close-range-{arm}.yaml", closeup[1])):
@@ -87,4 +90,9 @@ def test_ablation_scenes_differ_from_their_base_only_by_the_arm(arm):
             environment=dataclasses.replace(want.environment, ground_detail=detail, dry_land=dry),
             effects=dataclasses.replace(want.effects, auto_exposure_prob=exposure[0], tone_contrast=exposure[1]),
         )
+        if arm == "framing" and base is None:  # the photographs' box sizes: larger rotors, nearer neighbours
+            want = dataclasses.replace(
+                want, camera=dataclasses.replace(want.camera, rotor_px=(120.0, 1200.0)),
+                distractors=dataclasses.replace(want.distractors, distance_factor=(1.2, 4.0)),
+            )
         assert load_scene_config(DATA / variant) == want

@@ -70,3 +70,17 @@ def test_auto_exposure_draws_its_target_from_the_config(image) -> None:
     means = [_luminance(fx(image, s)).mean() for s in range(20)]
     assert lo - 0.02 < min(means) and max(means) < hi + 0.02  # gain solved on 1/16 of the 48x64 pixels
     assert max(means) - min(means) > 0.3 * (hi - lo)
+
+
+@pytest.mark.parametrize(
+    ("override", "field"),
+    [({"effects.exposure_target": [0.5, 1.2]}, "effects.exposure_target"),
+     ({"effects.tone_contrast": [2.0, 1.0]}, "effects.tone_contrast"),
+     ({"effects.auto_exposure_prob": 1.5}, "effects.auto_exposure_prob"),
+     ({"environment.dry_land": [0.0, 2.0]}, "environment.dry_land")],
+)
+def test_bad_exposure_and_dry_land_settings_name_their_field(override, field) -> None:
+    from wtkit.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
+        load_scene_config(None, override)
