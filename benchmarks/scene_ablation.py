@@ -2,8 +2,9 @@
 
 Each arm renders the same number of training images from its own pair of scene configs (a
 default-type scene and a close-range-type scene, like the shipped detector's training set) and
-continues the shipped synthetic detector on them for the same number of epochs with the same
-settings; only the scene differs. Arms:
+continues the starting weights (``--weights``; default the shipped detector; the committed table
+started every arm from version 3, see ``docs/real-photos.md``, section 6) on them for the same
+number of epochs with the same settings; only the scene differs. Arms:
 
 - ``control``: today's default scene and ``data/close-range.yaml`` (what more training alone gives);
 - ``pylons``: the same plus power lines on lattice pylons (``data/scene-pylons.yaml``,
@@ -28,9 +29,9 @@ them with the training time, ``--out/ablation.png`` plots them. Datasets are gen
 ``data/ablation/<arm>``, runs under ``--runs``; a killed run resumes when the script is started
 again, finished steps are skipped.
 
-Usage: ``python benchmarks/scene_ablation.py [--arm control --arm pylons --arm transfer --arm detail --arm exposure
---arm dry --arm framing]
-[--real data/wta] [--synthetic data/test-seed1] [--epochs 8] [--out docs/scene-ablation]``
+Usage: ``python benchmarks/scene_ablation.py [--weights W] [--arm control --arm pylons --arm transfer
+--arm detail --arm exposure --arm dry --arm framing] [--real data/wta] [--synthetic data/test-seed1]
+[--epochs 8] [--out docs/scene-ablation]``
 """
 
 from __future__ import annotations
